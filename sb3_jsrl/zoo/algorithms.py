@@ -1,0 +1,50 @@
+"""The JSRL algorithm names of the RL Zoo (``--algo sac_jsrl``) and where the zoo learns about them."""
+
+from pathlib import Path
+
+#: JSRL name -> the zoo's name of the algorithm that trains the learner. JSRL itself comes from the yml
+#: (``vec_env_wrapper: sb3_jsrl.JSRLVecEnvWrapper``, ``callback: sb3_jsrl.JSRLCallback``), so each JSRL name maps
+#: to the plain SB3 / sb3-contrib class: saved models load with that class, with or without sb3-jsrl.
+JSRL_ALGOS: dict[str, str] = {
+    "sac_jsrl": "sac",
+    "td3_jsrl": "td3",
+    "ddpg_jsrl": "ddpg",
+    "dqn_jsrl": "dqn",
+    "qrdqn_jsrl": "qrdqn",
+    "tqc_jsrl": "tqc",
+}
+
+
+def register_zoo_algorithms() -> None:
+    """
+    Add the JSRL algorithms to the RL Zoo's tables: ``ALGOS`` (``train`` and ``enjoy``), and the hyperparameter
+    samplers and converters of ``-optimize`` (the learner's search space is its base algorithm's). This is the
+    zoo's documented route for outside algorithms; ``jsrl-zoo`` calls it in its ``main()``, never on import.
+    """
+    from rl_zoo3 import hyperparams_opt, utils
+
+    for jsrl_name, base_name in JSRL_ALGOS.items():
+        utils.ALGOS[jsrl_name] = utils.ALGOS[base_name]
+        hyperparams_opt.HYPERPARAMS_SAMPLER[jsrl_name] = hyperparams_opt.HYPERPARAMS_SAMPLER[base_name]
+        hyperparams_opt.HYPERPARAMS_CONVERTER[jsrl_name] = hyperparams_opt.HYPERPARAMS_CONVERTER[base_name]
+
+
+def hyperparams_dir() -> Path:
+    """
+    :return: the folder of the package's ``{algo}_jsrl.yml`` files: inside the installed package (a wheel ships it
+        as ``sb3_jsrl/hyperparams``), or the repository's top-level ``hyperparams/`` in a source checkout whose
+        ``sb3_jsrl/hyperparams`` symlink was not kept (the layout and fallback of rl_zoo3 itself)
+    """
+    package_dir = Path(__file__).resolve().parent.parent
+    packaged = package_dir / "hyperparams"
+    return packaged if packaged.is_dir() else package_dir.parent / "hyperparams"
+
+
+def default_config(algo: str) -> Path:
+    """
+    :param algo: a JSRL algorithm name, e.g. ``"sac_jsrl"``
+    :return: the packaged yml file with that algorithm's hyperparameters
+    """
+    if algo not in JSRL_ALGOS:
+        raise ValueError(f"{algo!r} is not a JSRL algorithm; expected one of {sorted(JSRL_ALGOS)}")
+    return hyperparams_dir() / f"{algo}.yml"
