@@ -1,0 +1,156 @@
+"""The JSRL curriculum as plain Python: which guide horizon each stage uses and when a stage is mastered."""
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+
+def stage_horizons(max_horizon: int, n_stages: int) -> list[int]:
+    """
+    The paper's horizons ``h_k = H1 - k * H1 / n`` for ``k = 1 .. n``, rounded to whole steps: the guide's share
+    shrinks by one ``n``-th per stage and the last stage (``h = 0``) is the learner alone.
+
+    :param max_horizon: H1, the guide's task length (its mean episode length)
+    :param n_stages: n, the number of stages
+    :return: the horizons, from the first stage to the last
+    """
+    if max_horizon < 1:
+        raise ValueError(f"max_horizon must be a positive number of steps, got {max_horizon}")
+    if n_stages < 1:
+        raise ValueError(f"n_stages must be at least 1, got {n_stages}")
+    return [round(max_horizon - k * max_horizon / n_stages) for k in range(1, n_stages + 1)]
+
+
+def check_horizons(horizons: Sequence[int]) -> list[int]:
+    """
+    :param horizons: guide horizons given by the user, one per stage
+    :return: the same horizons as a list of ints
+    """
+    if len(horizons) == 0:
+        raise ValueError("horizons must name at least one stage, got an empty sequence")
+    if any(not isinstance(h, int) or isinstance(h, bool) or h < 0 for h in horizons):
+        raise ValueError(f"horizons must be non-negative whole numbers of steps, got {list(horizons)}")
+    return list(horizons)
+
+
+def check_stage_rule(window: int, tolerance: float) -> None:
+    """
+    :param window: evaluations in the moving average
+    :param tolerance: relative tolerance on the best moving average
+    """
+    if not isinstance(window, int) or window < 1:
+        raise ValueError(f"window must be a positive whole number of evaluations, got {window!r}")
+    if not 0.0 <= tolerance < 1.0:
+        raise ValueError(f"tolerance must be a fraction in [0, 1), got {tolerance!r}")
+
+
+@dataclass
+class Evaluation:
+    """One evaluation of the combined policy: when, at which stage, and its mean return."""
+
+    timestep: int
+    stage: int
+    mean_return: float
+
+
+@dataclass
+class Curriculum:
+    """
+    The stage rule of JSRL (Uchendu et al. 2023, Algorithm 1): a stage is mastered when the moving average of the
+    combined policy's evaluations at that stage comes within ``tolerance`` of the best moving average seen so far,
+    across all stages (the guide did more of the work earlier, so the learner must match what the pair already
+    achieved), or, when ``threshold`` is given, when that moving average reaches ``threshold`` instead.
+
+    The moving average covers the last ``window`` evaluations of the current stage only, and a stage is judged once
+    it has that many: an earlier stage's good returns can never carry the learner past a stage it has not mastered,
+    and one lucky evaluation can neither pass a stage nor set an unreachable best.
+
+    :param horizons: guide horizon of each stage, first to last
+    :param window: number of evaluations in the moving average (paper: 3 for grasping, 5 for D4RL)
+    :param tolerance: relative tolerance on the best moving average (paper: 0-5% works, 15% hurts)
+    :param threshold: absolute moving average that masters a stage; replaces the relative rule when given
+    """
+
+    horizons: list[int]
+    window: int = 3
+    tolerance: float = 0.05
+    threshold: float | None = None
+    stage: int = 0
+    best_moving_average: float = -math.inf
+    evaluations: list[Evaluation] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.horizons = check_horizons(self.horizons)
+        check_stage_rule(self.window, self.tolerance)
+        if not 0 <= self.stage < len(self.horizons):
+            raise ValueError(f"stage must be in [0, {len(self.horizons)}), got {self.stage}")
+
+    @property
+    def horizon(self) -> int:
+        """The guide horizon of the current stage."""
+        return self.horizons[self.stage]
+
+    @property
+    def finished(self) -> bool:
+        """Whether the last stage is reached: from here on the curriculum only records evaluations."""
+        return self.stage == len(self.horizons) - 1
+
+    @property
+    def moving_average(self) -> float:
+        """Mean return over the last ``window`` evaluations of the current stage (nan until it has ``window``)."""
+        returns = [e.mean_return for e in self.evaluations if e.stage == self.stage][-self.window :]
+        return sum(returns) / len(returns) if len(returns) == self.window else math.nan
+
+    def is_mastered(self) -> bool:
+        """Whether the current stage meets the stage rule (see the class docstring)."""
+        moving_average = self.moving_average
+        if math.isnan(moving_average):
+            return False
+        if self.threshold is not None:
+            return moving_average >= self.threshold
+        # Relative to |best| so the rule also holds for negative returns.
+        return moving_average >= self.best_moving_average - self.tolerance * abs(self.best_moving_average)
+
+    def record(self, timestep: int, mean_return: float, advance: bool = True) -> bool:
+        """
+        Record an evaluation of the combined policy at the current stage and advance if the stage is mastered.
+
+        :param timestep: the model's ``num_timesteps`` at the evaluation
+        :param mean_return: the evaluation's mean episode return
+        :param advance: whether the stage may advance (``False`` only records, as for JSRL-Random)
+        :return: whether the stage advanced
+        """
+        if not math.isfinite(mean_return):
+            raise ValueError(f"mean_return must be a finite number, got {mean_return}")
+        self.evaluations.append(Evaluation(timestep, self.stage, float(mean_return)))
+        if not math.isnan(self.moving_average):
+            self.best_moving_average = max(self.best_moving_average, self.moving_average)
+        if not advance or self.finished or not self.is_mastered():
+            return False
+        self.stage += 1
+        return True
+
+    def to_dict(self) -> dict[str, Any]:
+        """:return: the curriculum as JSON-safe data (``-inf`` becomes ``None``)."""
+        data = asdict(self)
+        if math.isinf(self.best_moving_average):
+            data["best_moving_average"] = None
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "Curriculum":
+        """
+        :param data: what :meth:`to_dict` returned
+        :return: the curriculum it describes
+        """
+        best = data.get("best_moving_average")
+        return cls(
+            horizons=list(data["horizons"]),
+            window=int(data["window"]),
+            tolerance=float(data["tolerance"]),
+            threshold=data.get("threshold"),
+            stage=int(data["stage"]),
+            best_moving_average=-math.inf if best is None else float(best),
+            evaluations=[Evaluation(**e) for e in data.get("evaluations", [])],
+        )

@@ -1,0 +1,39 @@
+"""Evaluating the combined policy: the guide for the first h steps of each episode, the learner afterwards."""
+
+from typing import Any
+
+import gymnasium as gym
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.type_aliases import PolicyPredictor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+
+from sb3_jsrl.common.guides import GuideLike
+from sb3_jsrl.common.jsrl_vec_env import JSRLVecEnvWrapper
+
+
+def evaluate_combined_policy(
+    model: PolicyPredictor,
+    env: gym.Env | VecEnv,
+    guide: GuideLike | str,
+    horizon: int,
+    n_eval_episodes: int = 10,
+    deterministic: bool = True,
+    **kwargs: Any,
+) -> tuple[float, float] | tuple[list[float], list[int]]:
+    """
+    SB3's ``evaluate_policy`` for the combined policy: in each episode the guide acts for the first ``horizon``
+    steps and ``model`` afterwards. Wrap ``env`` in a ``Monitor`` for exact episode returns.
+
+    :param model: the learner (anything with SB3's ``predict``)
+    :param env: the evaluation environment (never the training env: evaluation resets it)
+    :param guide: the guide (see :class:`~sb3_jsrl.JSRLVecEnvWrapper`)
+    :param horizon: number of steps the guide takes at the start of each episode
+    :param n_eval_episodes: number of episodes
+    :param deterministic: whether the learner acts deterministically
+    :param kwargs: further arguments of ``stable_baselines3.common.evaluation.evaluate_policy``
+    :return: what ``evaluate_policy`` returns: mean and std of the returns, or the per-episode returns and lengths
+        with ``return_episode_rewards=True``
+    """
+    venv = env if isinstance(env, VecEnv) else DummyVecEnv([lambda: env])
+    combined_env = JSRLVecEnvWrapper(venv, guide, horizon=horizon)
+    return evaluate_policy(model, combined_env, n_eval_episodes=n_eval_episodes, deterministic=deterministic, **kwargs)

@@ -1,0 +1,123 @@
+"""The guide-aware VecEnv wrapper: per sub-env, the guide acts for the first h steps of each episode."""
+
+from collections.abc import Sequence
+
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
+
+from sb3_jsrl.common.curriculum import check_horizons
+from sb3_jsrl.common.guides import GuideAdapter, GuideLike
+
+
+class JSRLVecEnvWrapper(VecEnvWrapper):
+    """
+    Jump-start rollouts (Uchendu et al. 2023): in every sub-env, the guide takes the first ``h`` steps of each
+    episode (steps ``0 .. h-1``) and the actions given to ``step`` are used afterwards; ``h = 0`` is the learner alone.
+
+    Setting :attr:`horizon` (or :attr:`random_horizons`) never changes an episode under way: each sub-env picks up
+    the new horizon at its next episode start. ``infos[i]["guide_acted"]`` and ``infos[i]["executed_action"]``
+    report, per step, who acted and what was executed, which :class:`~sb3_jsrl.JSRLCallback` uses to make the
+    replay buffer hold the executed actions.
+
+    :param venv: the vectorized environment to wrap (raw observations: the guide sees what this env returns)
+    :param guide: an SB3 model or policy, an ``EnvMethodGuide``, a callable ``obs -> actions``, or a guide spec string
+    :param horizon: guide horizon for every episode that starts from now on
+    :param deterministic_guide: whether SB3 guides act deterministically (no exploration on guide steps)
+    :param seed: seed of the generator that draws horizons when :attr:`random_horizons` is set
+    """
+
+    def __init__(
+        self,
+        venv: VecEnv,
+        guide: GuideLike | str,
+        horizon: int = 0,
+        deterministic_guide: bool = True,
+        seed: int | None = None,
+    ) -> None:
+        super().__init__(venv)
+        self.guide = GuideAdapter(guide, venv, deterministic=deterministic_guide)
+        self.rng = np.random.default_rng(seed)
+        self._horizon = 0
+        self._random_horizons: list[int] | None = None
+        self.horizon = horizon
+        # Until the first reset, episodes under way are not ours to jump-start.
+        self.episode_horizons = np.zeros(self.num_envs, dtype=np.int64)
+        self.episode_steps = np.zeros(self.num_envs, dtype=np.int64)
+        self.guide_acting = np.zeros(self.num_envs, dtype=bool)
+        self._last_obs: VecEnvObs | None = None
+        self._executed_actions: np.ndarray | None = None
+
+    @property
+    def horizon(self) -> int:
+        """Guide horizon of every episode that starts from now on (ignored while :attr:`random_horizons` is set)."""
+        return self._horizon
+
+    @horizon.setter
+    def horizon(self, horizon: int) -> None:
+        if not isinstance(horizon, (int, np.integer)) or isinstance(horizon, bool) or horizon < 0:
+            raise ValueError(f"horizon must be a non-negative whole number of steps, got {horizon!r}")
+        self._horizon = int(horizon)
+
+    @property
+    def random_horizons(self) -> list[int] | None:
+        """When set, each sub-env draws its horizon uniformly from these at every episode start (JSRL-Random)."""
+        return self._random_horizons
+
+    @random_horizons.setter
+    def random_horizons(self, horizons: Sequence[int] | None) -> None:
+        self._random_horizons = None if horizons is None else check_horizons(horizons)
+
+    def _next_horizons(self, n: int) -> np.ndarray:
+        if self._random_horizons is None:
+            return np.full(n, self._horizon, dtype=np.int64)
+        return self.rng.choice(np.asarray(self._random_horizons, dtype=np.int64), size=n)
+
+    def _start_episodes(self, env_indices: np.ndarray) -> None:
+        self.episode_steps[env_indices] = 0
+        self.episode_horizons[env_indices] = self._next_horizons(len(env_indices))
+        self.guide.reset(env_indices)
+
+    def reset(self) -> VecEnvObs:
+        obs = self.venv.reset()
+        self._start_episodes(np.arange(self.num_envs))
+        self._last_obs = obs
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.guide_acting = self.episode_steps < self.episode_horizons
+        # Copy: DummyVecEnv keeps a reference to the array, and the caller's array is its replay-buffer action.
+        actions = np.array(actions, copy=True)
+        if self.guide_acting.any():
+            if self._last_obs is None:
+                raise RuntimeError("JSRLVecEnvWrapper.step_async was called before reset()")
+            guide_actions = self.guide.act(self._last_obs)
+            actions[self.guide_acting] = guide_actions[self.guide_acting]
+        self._executed_actions = actions
+        self.venv.step_async(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        assert self._executed_actions is not None
+        for i, info in enumerate(infos):
+            info["guide_acted"] = bool(self.guide_acting[i])
+            info["executed_action"] = self._executed_actions[i]
+        self.episode_steps += 1
+        done_indices = np.flatnonzero(dones)
+        if len(done_indices) > 0:
+            self._start_episodes(done_indices)
+        # With auto-reset, ``obs`` of a finished sub-env is already the first observation of its next episode.
+        self._last_obs = obs
+        return obs, rewards, dones, infos
+
+
+def find_jsrl_wrapper(venv: VecEnv) -> JSRLVecEnvWrapper | None:
+    """
+    :param venv: a VecEnv, possibly wrapped several times
+    :return: the first :class:`JSRLVecEnvWrapper` in its wrapper stack, or ``None``
+    """
+    while isinstance(venv, VecEnvWrapper):
+        if isinstance(venv, JSRLVecEnvWrapper):
+            return venv
+        venv = venv.venv
+    return None
