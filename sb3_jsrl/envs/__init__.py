@@ -1,0 +1,16 @@
+"""Environments that ship with sb3-jsrl, registered with gymnasium under the ``sb3_jsrl/`` namespace."""
+
+import gymnasium
+
+from sb3_jsrl.envs.combination_lock import CombinationLock, CombinationLockGuide
+
+
+def register_envs() -> None:
+    """Register the package's environments with gymnasium (called on ``import sb3_jsrl``)."""
+    gymnasium.register(
+        id="sb3_jsrl/CombinationLock-v0",
+        entry_point="sb3_jsrl.envs.combination_lock:CombinationLock",
+    )
+
+
+__all__ = ["CombinationLock", "CombinationLockGuide", "register_envs"]
