@@ -6,6 +6,7 @@ from sb3_jsrl.common import (
     JSRLCallback,
     JSRLVecEnvWrapper,
     evaluate_combined_policy,
+    evaluate_guide,
     find_jsrl_wrapper,
     stage_horizons,
 )
@@ -25,6 +26,7 @@ __all__ = [
     "JSRLVecEnvWrapper",
     "__version__",
     "evaluate_combined_policy",
+    "evaluate_guide",
     "find_jsrl_wrapper",
     "stage_horizons",
 ]

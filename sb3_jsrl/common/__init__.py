@@ -1,6 +1,6 @@
 from sb3_jsrl.common.callbacks import JSRLCallback
 from sb3_jsrl.common.curriculum import Curriculum, stage_horizons
-from sb3_jsrl.common.evaluation import evaluate_combined_policy
+from sb3_jsrl.common.evaluation import evaluate_combined_policy, evaluate_guide
 from sb3_jsrl.common.guides import EnvMethodGuide, GuideAdapter, PredictingGuide
 from sb3_jsrl.common.jsrl_vec_env import JSRLVecEnvWrapper, find_jsrl_wrapper
 
@@ -12,6 +12,7 @@ __all__ = [
     "JSRLVecEnvWrapper",
     "PredictingGuide",
     "evaluate_combined_policy",
+    "evaluate_guide",
     "find_jsrl_wrapper",
     "stage_horizons",
 ]

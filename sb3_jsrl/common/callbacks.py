@@ -22,6 +22,7 @@ from stable_baselines3.common.vec_env import (
 
 from sb3_jsrl.common.curriculum import Curriculum, check_horizons, check_stage_rule, stage_horizons
 from sb3_jsrl.common.env_stack import insert_jsrl_wrapper, remove_jsrl_wrapper
+from sb3_jsrl.common.evaluation import evaluate_guide
 from sb3_jsrl.common.guides import GuideLike
 from sb3_jsrl.common.jsrl_vec_env import JSRLVecEnvWrapper, find_jsrl_wrapper
 
@@ -213,7 +214,7 @@ class JSRLCallback(BaseCallback):
         """H1 = the guide's mean episode length (paper, Section 5), measured on the evaluation env."""
         if self.eval_wrapper is None:
             raise ValueError("JSRLCallback needs horizon=..., horizons=... or an eval_env to measure the guide's episodes")
-        _, lengths = evaluate_policy(
+        _, lengths = evaluate_guide(
             self.eval_wrapper.guide,
             self.eval_wrapper.venv,
             n_eval_episodes=self.n_horizon_episodes,

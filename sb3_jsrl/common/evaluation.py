@@ -7,7 +7,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.type_aliases import PolicyPredictor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
-from sb3_jsrl.common.guides import GuideLike
+from sb3_jsrl.common.guides import GuideAdapter, GuideLike
 from sb3_jsrl.common.jsrl_vec_env import JSRLVecEnvWrapper
 
 
@@ -34,6 +34,25 @@ def evaluate_combined_policy(
     :return: what ``evaluate_policy`` returns: mean and std of the returns, or the per-episode returns and lengths
         with ``return_episode_rewards=True``
     """
-    venv = env if isinstance(env, VecEnv) else DummyVecEnv([lambda: env])
-    combined_env = JSRLVecEnvWrapper(venv, guide, horizon=horizon)
+    combined_env = JSRLVecEnvWrapper(_as_vec_env(env), guide, horizon=horizon)
     return evaluate_policy(model, combined_env, n_eval_episodes=n_eval_episodes, deterministic=deterministic, **kwargs)
+
+
+def evaluate_guide(
+    guide: GuideLike | str, env: gym.Env | VecEnv, n_eval_episodes: int = 10, **kwargs: Any
+) -> tuple[float, float] | tuple[list[float], list[int]]:
+    """
+    SB3's ``evaluate_policy`` for the guide alone (deterministic, as the guide acts in JSRL by default).
+
+    :param guide: the guide (see :class:`~sb3_jsrl.JSRLVecEnvWrapper`)
+    :param env: the evaluation environment
+    :param n_eval_episodes: number of episodes
+    :param kwargs: further arguments of ``stable_baselines3.common.evaluation.evaluate_policy``
+    :return: what ``evaluate_policy`` returns
+    """
+    venv = _as_vec_env(env)
+    return evaluate_policy(GuideAdapter(guide, venv), venv, n_eval_episodes=n_eval_episodes, **kwargs)
+
+
+def _as_vec_env(env: gym.Env | VecEnv) -> VecEnv:
+    return env if isinstance(env, VecEnv) else DummyVecEnv([lambda: env])

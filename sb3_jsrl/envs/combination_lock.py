@@ -6,6 +6,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+_COMBINATION_STREAM = 0x10C4
+
 
 def lock_combination(horizon: int, n_actions: int, combination_seed: int) -> np.ndarray:
     """
@@ -14,7 +16,9 @@ def lock_combination(horizon: int, n_actions: int, combination_seed: int) -> np.
     :param combination_seed: seed that fixes the combination
     :return: the one correct action of each step
     """
-    return np.random.default_rng(combination_seed).integers(n_actions, size=horizon)
+    # A stream of its own: with default_rng(seed), a learner seeded with the same number samples its warm-up
+    # actions from the very same stream (gymnasium seeds spaces that way) and replays the combination by chance.
+    return np.random.default_rng([_COMBINATION_STREAM, combination_seed]).integers(n_actions, size=horizon)
 
 
 class CombinationLock(gym.Env[np.ndarray, np.int64]):
@@ -30,11 +34,17 @@ class CombinationLock(gym.Env[np.ndarray, np.int64]):
     :param horizon: number of steps (H)
     :param n_actions: number of actions (A)
     :param combination_seed: seed of the combination, fixed for the env's lifetime (guide and learner share it)
+    :param render_mode: ``"rgb_array"`` renders the positions as a strip of cells, the current one lit (red if dead)
     """
 
-    metadata = {"render_modes": []}  # noqa: RUF012 (gymnasium declares it as an instance attribute)
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012 (gymnasium declares it as an instance attribute)
 
-    def __init__(self, horizon: int = 12, n_actions: int = 4, combination_seed: int = 0) -> None:
+    def __init__(
+        self, horizon: int = 12, n_actions: int = 4, combination_seed: int = 0, render_mode: str | None = None
+    ) -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
         if horizon < 1:
             raise ValueError(f"horizon must be at least 1 step, got {horizon}")
         if n_actions < 2:
@@ -68,6 +78,13 @@ class CombinationLock(gym.Env[np.ndarray, np.int64]):
         # After the last step the position index would overflow: show the dead state or the last position.
         self._step = min(self._step, self.horizon - 1)
         return self._observation(), reward, terminated, False, {"is_success": reward > 0}
+
+    def render(self) -> np.ndarray | None:  # type: ignore[override]
+        if self.render_mode is None:
+            return None
+        cells = np.full((self.horizon, 3), 64, dtype=np.uint8)
+        cells[self._step] = (255, 0, 0) if self._failed else (0, 255, 0)
+        return np.repeat(np.repeat(cells[np.newaxis], 16, axis=0), 16, axis=1)
 
     def expert_action(self) -> int:
         """:return: the correct action at the current position (the optimal policy, from privileged state)."""
