@@ -15,6 +15,7 @@ from stable_baselines3.common.vec_env import (
 )
 
 from sb3_jsrl.common.callbacks import JSRLCallback
+from sb3_jsrl.common.curriculum import Curriculum
 from sb3_jsrl.common.guides import GuideLike
 from sb3_jsrl.common.jsrl_vec_env import JSRLVecEnvWrapper, find_jsrl_wrapper
 
@@ -87,6 +88,10 @@ class ZooJSRLCallback(JSRLCallback):
     ``--env-kwargs`` reach it too), and its VecEnv wrappers copy the training env's (see :func:`mirror_vec_env`).
     The guide is the one of the training env's ``JSRLVecEnvWrapper`` (the zoo's ``vec_env_wrapper`` key).
 
+    Continuing a run (``-i model.zip``) resumes the saved curriculum: the zoo always calls ``learn`` with
+    ``reset_num_timesteps=True``, so the model's saved ``jsrl_state`` (absent from any fresh model) is what marks a
+    continued run, and the guide's weights are not copied into the learner again (``warm_start``).
+
     The zoo's own ``EvalCallback`` is separate: its env has the same ``JSRLVecEnvWrapper`` at horizon 0, so it
     and ``best_model.zip`` judge the learner alone, while this callback judges the combined policy at the stage's
     horizon, as the paper's curriculum does.
@@ -106,6 +111,7 @@ class ZooJSRLCallback(JSRLCallback):
             raise ValueError(f"n_eval_envs must be a positive whole number, got {n_eval_envs!r}")
         super().__init__(**kwargs)
         self.n_eval_envs = n_eval_envs
+        self._continued = False
 
     def _init_callback(self) -> None:
         training_env = self.model.get_env()
@@ -116,7 +122,24 @@ class ZooJSRLCallback(JSRLCallback):
                 "ZooJSRLCallback needs a JSRLVecEnvWrapper in the training env: configure it with the zoo's "
                 "vec_env_wrapper key, e.g. `vec_env_wrapper: [{sb3_jsrl.JSRLVecEnvWrapper: {guide: mountain_car}}]`"
             )
+        self._continued = False
         spec = _recreatable_spec(training_env.get_attr("spec", indices=[0])[0])
         base = make_vec_env(lambda: gym.make(spec), n_envs=self.n_eval_envs, seed=self.model.seed)
         self.eval_env = mirror_vec_env(training_env, base, training_wrapper.guide.guide)
         super()._init_callback()
+
+    def _new_curriculum(self) -> Curriculum:
+        saved_state = getattr(self.model, "jsrl_state", None)
+        if saved_state is None:
+            return super()._new_curriculum()
+        if saved_state["strategy"] != self.strategy:
+            raise ValueError(
+                f"The model was trained with strategy={saved_state['strategy']!r}, the yml asks for {self.strategy!r}: "
+                f"continue with the same strategy"
+            )
+        self._continued = True
+        return Curriculum.from_dict(saved_state["curriculum"])
+
+    def _setup_offline_parts(self) -> None:
+        if not self._continued:
+            super()._setup_offline_parts()
