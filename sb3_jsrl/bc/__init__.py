@@ -1,0 +1,7 @@
+"""Guides from data: behavioural cloning over Minari datasets, and warm-starting a learner from the BC network."""
+
+from sb3_jsrl.bc.guide import BCGuide
+from sb3_jsrl.bc.network import BCNetwork
+from sb3_jsrl.bc.train import train_bc
+
+__all__ = ["BCGuide", "BCNetwork", "train_bc"]
