@@ -11,6 +11,9 @@ def register_envs() -> None:
         id="sb3_jsrl/CombinationLock-v0",
         entry_point="sb3_jsrl.envs.combination_lock:CombinationLock",
     )
+    # String entry points: pybullet (the ``kuka`` extra) is imported only when a Kuka env is made.
+    gymnasium.register(id="sb3_jsrl/KukaGrasp-v0", entry_point="sb3_jsrl.envs.kuka:KukaGraspEnv")
+    gymnasium.register(id="sb3_jsrl/KukaInstanceGrasp-v0", entry_point="sb3_jsrl.envs.kuka:KukaInstanceGraspEnv")
 
 
 __all__ = ["CombinationLock", "CombinationLockGuide", "register_envs"]

@@ -1,0 +1,149 @@
+"""The physics scene of the grasping task: one private PyBullet client with a table, a tray, the arm and objects."""
+
+import numpy as np
+import pybullet
+from pybullet_utils.bullet_client import BulletClient
+
+from sb3_jsrl.envs.kuka.assets import asset
+from sb3_jsrl.envs.kuka.robot import KukaArm
+
+# Top of the tray's flat floor and its extent in x-y (the walls slope outwards from there), measured on tray.urdf
+# as placed below; objects whose outline stays on the flat floor do not roll away while the episode runs.
+TRAY_FLOOR_Z = -0.184
+FLOOR_LOW = np.array([0.43, -0.158])
+FLOOR_HIGH = np.array([0.85, 0.283])
+# Object centres are drawn from this part of the floor: the arm reaches it, and the arm hides it least from the camera.
+SPAWN_LOW = np.array([0.47, -0.11])
+SPAWN_HIGH = np.array([0.70, 0.13])
+_SPAWN_TRIES = 30
+OBJECT_ROLLING_FRICTION = 0.01
+
+
+class KukaScene:
+    """
+    Owns the env's ``BulletClient`` (``DIRECT``, so several envs can live in one process) and the bodies in it.
+    The table, tray and arm are loaded once; each episode only swaps the objects.
+
+    :param time_step: physics step in seconds
+    :param solver_iterations: constraint solver iterations per physics step
+    """
+
+    def __init__(self, time_step: float, solver_iterations: int) -> None:
+        self.client = BulletClient(connection_mode=pybullet.DIRECT)
+        self.client.setPhysicsEngineParameter(numSolverIterations=solver_iterations, deterministicOverlappingPairs=1)
+        self.time_step = time_step
+        self.client.setTimeStep(time_step)
+        self.client.setGravity(0.0, 0.0, -10.0)
+        self.client.loadURDF(asset("plane.urdf"), [0.0, 0.0, -1.0])
+        self.client.loadURDF(asset("table/table.urdf"), [0.5, 0.0, -0.82], [0.0, 0.0, 0.0, 1.0])
+        self.client.loadURDF(asset("tray/tray.urdf"), [0.64, 0.075, -0.19], [0.0, 0.0, 1.0, 0.0])
+        self.arm = KukaArm(self.client)
+        # The arm's base and first link never enter the camera's view (checked over the workspace with full camera
+        # jitter), but TinyRenderer transforms every triangle it is given: not drawing them saves ~15% per image.
+        for link in (-1, 0):
+            self.client.changeVisualShape(self.arm.uid, link, rgbaColor=[0.0, 0.0, 0.0, 0.0])
+        self.object_uids: list[int] = []
+        self._connected = True
+
+    def simulate(self, n_steps: int) -> None:
+        """:param n_steps: number of physics steps to run"""
+        for _ in range(n_steps):
+            self.client.stepSimulation()
+
+    def replace_objects(self, urdfs: list[str], rng: np.random.Generator, settle_steps: int, settle_time_step: float) -> None:
+        """
+        Remove the previous episode's objects and drop new ones at random places, apart from each other where
+        possible (rejection sampling of their outlines; an object that finds no free place is dropped on top).
+
+        :param urdfs: the objects to load
+        :param rng: the env's random generator (positions and yaws)
+        :param settle_steps: physics steps to let the objects come to rest
+        :param settle_time_step: their length (s): coarser than the episode's steps, for a cheap reset
+        """
+        # Removing in reverse order hands the same body ids back to the next episode's objects.
+        for uid in reversed(self.object_uids):
+            self.client.removeBody(uid)
+        self.object_uids = []
+        placed: list[tuple[np.ndarray, np.ndarray]] = []
+        for urdf in urdfs:
+            orientation = self.client.getQuaternionFromEuler([0.0, 0.0, rng.uniform(-np.pi, np.pi)])
+            # Cached graphics shapes make loading an object ~40% cheaper.
+            uid = self.client.loadURDF(urdf, [0.0, 0.0, 0.0], orientation, flags=pybullet.URDF_ENABLE_CACHED_GRAPHICS_SHAPES)
+            low, high = (np.array(corner) for corner in self.client.getAABB(uid))
+            candidates = rng.uniform(SPAWN_LOW, SPAWN_HIGH, size=(_SPAWN_TRIES, 1, 2))
+            centre = candidates[int(np.argmin(self._overlap(candidates + low[:2], candidates + high[:2], placed))), 0]
+            floor = TRAY_FLOOR_Z
+            for other_low, other_high in placed:
+                if np.all(centre + low[:2] < other_high[:2]) and np.all(other_low[:2] < centre + high[:2]):
+                    floor = max(floor, float(other_high[2]))
+            position = np.array([centre[0], centre[1], floor + 0.002 - low[2]])
+            self.client.resetBasePositionAndOrientation(uid, position.tolist(), orientation)
+            # The objects are irregular blobs with no rolling resistance of their own: without some they keep rolling
+            # and tipping well into the episode.
+            self.client.changeDynamics(
+                uid, -1, rollingFriction=OBJECT_ROLLING_FRICTION, spinningFriction=OBJECT_ROLLING_FRICTION
+            )
+            placed.append((low + position, high + position))
+            self.object_uids.append(uid)
+        self.client.setTimeStep(settle_time_step)
+        self.simulate(settle_steps)
+        self.client.setTimeStep(self.time_step)
+
+    @staticmethod
+    def _overlap(low: np.ndarray, high: np.ndarray, placed: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        """
+        :param low: lower x-y corners of candidate outlines (n, 1, 2)
+        :param high: their upper corners (n, 1, 2)
+        :param placed: the outlines (3-D bounds) of the objects placed so far
+        :return: each candidate's overlap area with the placed outlines plus its area off the flat floor (n,) in m^2
+        """
+        inside = np.clip(np.minimum(high, FLOOR_HIGH) - np.maximum(low, FLOOR_LOW), 0.0, None).prod(axis=-1)
+        off_floor = (high - low).prod(axis=-1) - inside
+        if not placed:
+            return off_floor[:, 0]
+        others_low = np.array([bounds[0][:2] for bounds in placed])[None]
+        others_high = np.array([bounds[1][:2] for bounds in placed])[None]
+        overlaps = np.clip(np.minimum(high, others_high) - np.maximum(low, others_low), 0.0, None).prod(axis=-1)
+        return off_floor[:, 0] + overlaps.sum(axis=1)
+
+    def object_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """:return: the objects' base positions (n, 3) and orientation quaternions (n, 4, x-y-z-w)"""
+        poses = [self.client.getBasePositionAndOrientation(uid) for uid in self.object_uids]
+        return np.array([pose[0] for pose in poses]).reshape(-1, 3), np.array([pose[1] for pose in poses]).reshape(-1, 4)
+
+    def object_pose(self, index: int) -> tuple[np.ndarray, np.ndarray]:
+        """
+        :param index: which object
+        :return: its base position (3,) and rotation matrix (3, 3)
+        """
+        position, orientation = self.client.getBasePositionAndOrientation(self.object_uids[index])
+        return np.array(position), np.array(self.client.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+
+    def object_vertices(self, index: int) -> np.ndarray:
+        """
+        :param index: which object
+        :return: the vertices of its collision mesh in world coordinates (k, 3)
+        """
+        position, rotation = self.object_pose(index)
+        return np.array(self.client.getMeshData(self.object_uids[index])[1]) @ rotation.T + position
+
+    def camera_image(
+        self, size: int, view_matrix: list[float], projection_matrix: list[float]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """
+        :param size: image width and height in pixels
+        :param view_matrix: the camera's view matrix
+        :param projection_matrix: the camera's projection matrix
+        :return: the RGB image (size, size, 3) uint8 and the segmentation (size, size) of body ids
+        """
+        _, _, rgba, _, segmentation = self.client.getCameraImage(
+            size, size, view_matrix, projection_matrix, renderer=pybullet.ER_TINY_RENDERER
+        )
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(size, size, 4)[:, :, :3]
+        return np.ascontiguousarray(rgb), np.asarray(segmentation).reshape(size, size)
+
+    def close(self) -> None:
+        """Disconnect the client (idempotent)."""
+        if self._connected:
+            self.client.disconnect()
+            self._connected = False
