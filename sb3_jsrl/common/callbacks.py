@@ -143,7 +143,15 @@ class JSRLCallback(BaseCallback):
                 f"The model was trained with strategy={saved_state['strategy']!r}; "
                 f"continue with the same strategy, or pass reset_num_timesteps=True to start a new curriculum"
             )
+        if resuming and self.horizons is not None and self.horizons != self.curriculum.horizons:
+            warnings.warn(
+                f"Resuming the model's curriculum with horizons {self.curriculum.horizons} at stage "
+                f"{self.curriculum.stage}; the horizons {self.horizons} given to JSRLCallback are not used"
+            )
         self._apply_horizon()
+        if self._inserted and self.model.num_timesteps == 0:
+            # learn() reset the env before the wrapper was in it: start the episodes again, jump-started this time.
+            self.model._last_obs = self.model.env.reset()  # type: ignore[assignment, union-attr]
         self._save_state()
         self._next_eval = (self.model.num_timesteps // self.eval_freq + 1) * self.eval_freq
         self._guide_steps = 0
@@ -173,9 +181,6 @@ class JSRLCallback(BaseCallback):
             role="training",
         )
         self._inserted = True
-        if model.num_timesteps == 0:
-            # learn() reset the env before this callback existed: start the episodes again, this time jump-started.
-            model._last_obs = model.env.reset()  # type: ignore[assignment]
         return wrapper
 
     def _setup_eval_env(self) -> JSRLVecEnvWrapper | None:
@@ -288,6 +293,9 @@ class JSRLCallback(BaseCallback):
         advanced = self.curriculum.record(self.num_timesteps, mean_return, advance=self.strategy == "curriculum")
         if advanced:
             self._apply_horizon()
+        if self._inserted and self.model.num_timesteps == 0:
+            # learn() reset the env before the wrapper was in it: start the episodes again, jump-started this time.
+            self.model._last_obs = self.model.env.reset()  # type: ignore[assignment, union-attr]
         self._save_state()
         self.logger.record("jsrl/eval_mean", mean_return)
         self.logger.record("jsrl/moving_average", self.curriculum.moving_average)

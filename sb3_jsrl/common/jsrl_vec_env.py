@@ -16,7 +16,7 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
     episode (steps ``0 .. h-1``) and the actions given to ``step`` are used afterwards; ``h = 0`` is the learner alone.
 
     Setting :attr:`horizon` (or :attr:`random_horizons`) never changes an episode under way: each sub-env picks up
-    the new horizon at its next episode start. ``infos[i]["guide_acted"]`` and ``infos[i]["executed_action"]``
+    the new horizon at its next episode start (or at once, if its episode has not taken a step yet). ``infos[i]["guide_acted"]`` and ``infos[i]["executed_action"]``
     report, per step, who acted and what was executed, which :class:`~sb3_jsrl.JSRLCallback` uses to make the
     replay buffer hold the executed actions.
 
@@ -38,15 +38,14 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         super().__init__(venv)
         self.guide = GuideAdapter(guide, venv, deterministic=deterministic_guide)
         self.rng = np.random.default_rng(seed)
-        self._horizon = 0
-        self._random_horizons: list[int] | None = None
-        self.horizon = horizon
         # Until the first reset, episodes under way are not ours to jump-start.
         self.episode_horizons = np.zeros(self.num_envs, dtype=np.int64)
         self.episode_steps = np.zeros(self.num_envs, dtype=np.int64)
         self.guide_acting = np.zeros(self.num_envs, dtype=bool)
         self._last_obs: VecEnvObs | None = None
         self._executed_actions: np.ndarray | None = None
+        self._random_horizons: list[int] | None = None
+        self.horizon = horizon
 
     @property
     def horizon(self) -> int:
@@ -58,6 +57,7 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         if not isinstance(horizon, (int, np.integer)) or isinstance(horizon, bool) or horizon < 0:
             raise ValueError(f"horizon must be a non-negative whole number of steps, got {horizon!r}")
         self._horizon = int(horizon)
+        self._redraw_unstarted_episodes()
 
     @property
     def random_horizons(self) -> list[int] | None:
@@ -67,6 +67,13 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
     @random_horizons.setter
     def random_horizons(self, horizons: Sequence[int] | None) -> None:
         self._random_horizons = None if horizons is None else check_horizons(horizons)
+        self._redraw_unstarted_episodes()
+
+    def _redraw_unstarted_episodes(self) -> None:
+        # An episode that has been reset but has not taken a step yet has not started: it takes the new horizon.
+        if self._last_obs is not None:
+            unstarted = np.flatnonzero(self.episode_steps == 0)
+            self.episode_horizons[unstarted] = self._next_horizons(len(unstarted))
 
     def _next_horizons(self, n: int) -> np.ndarray:
         if self._random_horizons is None:
