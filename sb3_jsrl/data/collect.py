@@ -69,9 +69,9 @@ def collect_dataset(
     :param env: a gymnasium env id (made with ``env_kwargs``; its spec, kwargs included, goes into the dataset so
         ``recover_environment()`` works) or an env instance (not closed afterwards)
     :param policy: a policy spec for :func:`~sb3_jsrl.data.policies.resolve_policy` (``"random"``, ``"expert"``,
-        a BCGuide path, ``"sac:model.zip"``), or any guide the core accepts: an SB3 model or policy, a ``BCGuide``,
-        an :class:`~sb3_jsrl.common.guides.EnvMethodGuide`, or a callable mapping a batch of observations to a batch of
-        actions
+        a BCGuide path, ``"sac:model.zip"``, any guide registry spec), or any guide the core accepts: an SB3 model
+        or policy, a ``BCGuide``, an :class:`~sb3_jsrl.common.guides.EnvMethodGuide`, or a callable mapping a batch
+        of observations to a batch of actions
     :param n_episodes: number of whole episodes to collect (``None`` when ``n_transitions`` is given)
     :param dataset_id: the new dataset's id, ``namespace/name-vN``
     :param seed: episode ``i`` is reset with seed ``seed + i`` (stored per episode); also seeds ``"random"``
@@ -104,11 +104,12 @@ def collect_dataset(
     gym_env = gym.make(env, **(env_kwargs or {})) if isinstance(env, str) else env
     if algorithm_name is None:
         algorithm_name = policy if isinstance(policy, str) else type(policy).__name__
-    guide = resolve_policy(policy, gym_env.action_space, seed=seed) if isinstance(policy, str) else policy
     try:
         # A one-env VecEnv over the same env gives the core adapter its spaces and env_method; stepping stays ours so
         # the final observation of each episode is kept (a VecEnv would auto-reset it away).
-        adapter = GuideAdapter(guide, DummyVecEnv([lambda: gym_env]), deterministic=deterministic)
+        venv = DummyVecEnv([lambda: gym_env])
+        guide = resolve_policy(policy, venv, seed=seed) if isinstance(policy, str) else policy
+        adapter = GuideAdapter(guide, venv, deterministic=deterministic)
         episodes = _roll_episodes(gym_env, adapter, n_episodes, n_transitions, seed, progress_bar, record_infos)
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=_MINARI_PROVENANCE_WARNINGS)

@@ -1,0 +1,208 @@
+"""The ``sb3-jsrl`` command: ``collect`` (roll a policy into a Minari dataset), ``bc`` (train a BC guide from one) and
+``pointmaze`` (generate PointMaze data). Each subcommand is one ``_add_*`` function, so others can be added."""
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+_SUCCESS_KEYS = ("is_success", "success")
+
+
+def _json_object(text: str) -> dict[str, Any]:
+    value = json.loads(text)
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object, got {text!r}")
+    return value
+
+
+def _add_collect(subparsers: Any) -> None:
+    parser = subparsers.add_parser("collect", help="roll a policy in an env into a Minari dataset")
+    parser.add_argument("--env", required=True, help="gymnasium env id (module:Id imports the module first)")
+    parser.add_argument(
+        "--policy", required=True, help="random | expert | path/to/guide.pt | ALGO:path/model.zip (e.g. sac:model.zip)"
+    )
+    size = parser.add_mutually_exclusive_group(required=True)
+    size.add_argument("--episodes", type=int, help="number of episodes")
+    size.add_argument("--transitions", type=int, help="or an exact number of transitions")
+    parser.add_argument("--dataset-id", required=True, help="id of the new dataset, namespace/name-vN")
+    parser.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i")
+    parser.add_argument("--env-kwargs", type=_json_object, default={}, help="JSON object of gymnasium.make kwargs")
+    parser.add_argument("--record-infos", action="store_true", help="also store the step infos")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.set_defaults(run=_run_collect)
+
+
+def _run_collect(args: argparse.Namespace) -> None:
+    from sb3_jsrl.data import collect_dataset
+
+    dataset = collect_dataset(
+        args.env,
+        args.policy,
+        args.episodes,
+        args.dataset_id,
+        seed=args.seed,
+        progress_bar=not args.no_progress,
+        n_transitions=args.transitions,
+        env_kwargs=args.env_kwargs,
+        record_infos=args.record_infos,
+    )
+    print(f"wrote {dataset.id}: {dataset.total_episodes} episodes, {dataset.total_steps} transitions")
+
+
+def _add_bc(subparsers: Any) -> None:
+    parser = subparsers.add_parser("bc", help="train a behavioural-cloning guide from a Minari dataset")
+    parser.add_argument("--dataset", required=True, help="local Minari dataset id (MINARI_DATASETS_PATH honoured)")
+    size = parser.add_mutually_exclusive_group()
+    size.add_argument("--episodes", type=int, help="train on this many episodes drawn at random")
+    size.add_argument("--transitions", type=int, help="or on this many transitions drawn at random")
+    parser.add_argument("--out", required=True, help="where to save the guide (e.g. guide.pt)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--net-arch", type=int, nargs="*", default=[256, 256], help="hidden layer sizes")
+    parser.add_argument("--epochs", type=int, default=200, help="maximum number of epochs")
+    parser.add_argument("--batch-size", type=int, default=256)
+    parser.add_argument("--learning-rate", type=float, default=1e-3)
+    parser.add_argument("--validation-fraction", type=float, default=0.1)
+    parser.add_argument("--patience", type=int, default=20, help="early stopping patience in epochs")
+    parser.add_argument("--eval-env", help="gymnasium env id to evaluate the guide in")
+    parser.add_argument("--eval-env-kwargs", type=_json_object, default={}, help="JSON object of gymnasium.make kwargs")
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.set_defaults(run=_run_bc)
+
+
+def evaluate_guide_success(guide: Any, env: gym.Env, n_episodes: int, seed: int) -> tuple[list[float], list[bool] | None]:
+    """
+    :param guide: anything with SB3's ``predict``
+    :param env: the env (closed by the caller)
+    :param n_episodes: number of episodes
+    :param seed: seed of the first reset
+    :return: the episode returns, and per episode whether the final info said ``is_success`` / ``success`` (``None``
+        if the env reports neither)
+    """
+    from sb3_jsrl.common.evaluation import evaluate_guide
+
+    venv = DummyVecEnv([lambda: env])
+    venv.seed(seed)
+    successes: list[bool] = []
+    reported = [False]
+
+    def record(local_vars: dict[str, Any], _globals: dict[str, Any]) -> None:
+        if local_vars["done"]:
+            info = local_vars["info"]
+            for key in _SUCCESS_KEYS:
+                if key in info:
+                    reported[0] = True
+                    successes.append(bool(info[key]))
+                    break
+
+    returns, _ = evaluate_guide(guide, venv, n_eval_episodes=n_episodes, return_episode_rewards=True, callback=record)
+    return list(map(float, returns)), successes if reported[0] else None  # type: ignore[arg-type]
+
+
+def _run_bc(args: argparse.Namespace) -> None:
+    from sb3_jsrl.bc import train_bc
+
+    guide = train_bc(
+        args.dataset,
+        n_episodes=args.episodes,
+        n_transitions=args.transitions,
+        seed=args.seed,
+        net_arch=args.net_arch,
+        learning_rate=args.learning_rate,
+        batch_size=args.batch_size,
+        n_epochs=args.epochs,
+        validation_fraction=args.validation_fraction,
+        patience=args.patience,
+        progress_bar=not args.no_progress,
+    )
+    guide.save(args.out)
+    facts = guide.training
+    print(
+        f"trained on {facts['n_train']} transitions ({facts['n_episodes']} episodes of {facts['dataset_id']}), "
+        f"{len(guide.train_losses)} epochs; final train loss {guide.train_losses[-1]:.6g}"
+    )
+    if guide.validation_losses:
+        print(f"validation loss {facts['best_validation_loss']:.6g} (best epoch {facts['best_epoch']})")
+    else:
+        print("validation loss: none (no validation split)")
+    print(f"saved the guide to {args.out}")
+    if args.eval_env:
+        env = gym.make(args.eval_env, **args.eval_env_kwargs)
+        try:
+            returns, successes = evaluate_guide_success(guide, env, args.eval_episodes, args.seed)
+        finally:
+            env.close()
+        line = f"guide on {args.eval_env}, {len(returns)} episodes: return {np.mean(returns):.4g} +/- {np.std(returns):.4g}"
+        if successes is None:
+            line += ", success: not reported by the env"
+        else:
+            line += f", success {np.mean(successes):.2f} ({sum(successes)}/{len(successes)})"
+        print(line)
+
+
+def _add_pointmaze(subparsers: Any) -> None:
+    parser = subparsers.add_parser("pointmaze", help="generate a PointMaze dataset with the BFS + PD expert")
+    parser.add_argument("--maze", choices=["umaze", "medium", "large"], default="medium")
+    parser.add_argument("--transitions", type=int, default=10_000, help="dataset size (e.g. 1000, 10000, 100000)")
+    parser.add_argument("--noise", type=float, default=0.0, help="std of Gaussian action noise")
+    parser.add_argument("--random-action-probability", type=float, default=0.0, help="chance of a random action")
+    parser.add_argument("--dataset-id", required=True, help="e.g. jsrl/pointmaze-medium/expert-v0")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.set_defaults(run=_run_pointmaze)
+
+
+def _run_pointmaze(args: argparse.Namespace) -> None:
+    from sb3_jsrl.data.pointmaze import generate_pointmaze_dataset
+
+    dataset = generate_pointmaze_dataset(
+        args.dataset_id,
+        maze=args.maze,
+        n_transitions=args.transitions,
+        noise=args.noise,
+        random_action_probability=args.random_action_probability,
+        seed=args.seed,
+        progress_bar=not args.no_progress,
+    )
+    print(f"wrote {dataset.id}: {dataset.total_episodes} episodes, {dataset.total_steps} transitions")
+
+
+SUBCOMMANDS: list[Callable[[Any], None]] = [_add_collect, _add_bc, _add_pointmaze]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """:return: the ``sb3-jsrl`` argument parser, one subparser per entry of ``SUBCOMMANDS``"""
+    parser = argparse.ArgumentParser(prog="sb3-jsrl", description="Jump-Start RL for Stable-Baselines3: data and guides")
+    subparsers = parser.add_subparsers(dest="command", required=True)
+    for add_subcommand in SUBCOMMANDS:
+        add_subcommand(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """
+    Entry point of the ``sb3-jsrl`` console script.
+
+    :param argv: arguments (default: ``sys.argv[1:]``)
+    :return: exit status, 0 on success and 2 for bad input (the message goes to stderr)
+    """
+    import sb3_jsrl  # noqa: F401 (registers the package's envs, so their ids work in --env)
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        args.run(args)
+    except (ValueError, TypeError, FileNotFoundError) as error:
+        print(f"sb3-jsrl {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
