@@ -1,0 +1,217 @@
+"""The PyBullet Kuka grasping envs: registration, API checkers, seeding, rewards, the expert, SB3 integration."""
+
+import subprocess
+import sys
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gymnasium_check_env
+from stable_baselines3 import DQN
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import SubprocVecEnv
+
+import sb3_jsrl  # noqa: F401  (registers the env ids)
+from sb3_jsrl.common.guides import EnvMethodGuide, GuideAdapter
+from sb3_jsrl.envs.kuka import KukaGraspEnv, KukaInstanceGraspEnv, object_urdfs
+
+GRASP_ID = "sb3_jsrl/KukaGrasp-v0"
+INSTANCE_ID = "sb3_jsrl/KukaInstanceGrasp-v0"
+
+
+def run_expert(env: gymnasium.Env, seed: int) -> tuple[list[np.ndarray], float, bool, bool, dict]:
+    """Roll the scripted expert for one episode; :return: observations, last reward, terminated, truncated, info."""
+    observation, info = env.reset(seed=seed)
+    observations = [observation]
+    terminated = truncated = False
+    reward = 0.0
+    while not (terminated or truncated):
+        observation, reward, terminated, truncated, info = env.step(env.unwrapped.expert_action())
+        observations.append(observation)
+    return observations, float(reward), terminated, truncated, info
+
+
+def test_import_does_not_import_pybullet_and_prefix_make_works():
+    # Fresh interpreters: the registry and sys.modules must not be warmed up by this test session.
+    code = "import sys, sb3_jsrl; assert 'pybullet' not in sys.modules, 'import sb3_jsrl imported pybullet'"
+    subprocess.run([sys.executable, "-c", code], check=True)
+    code = (
+        "import gymnasium\n"
+        "for env_id in ('sb3_jsrl:sb3_jsrl/KukaGrasp-v0', 'sb3_jsrl:sb3_jsrl/KukaInstanceGrasp-v0'):\n"
+        "    env = gymnasium.make(env_id)\n"
+        "    observation, info = env.reset(seed=0)\n"
+        "    print(env_id, observation.shape)\n"
+        "    env.close()\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
+    assert "KukaGrasp-v0 (48, 48, 3)" in result.stdout
+    assert "KukaInstanceGrasp-v0 (48, 48, 4)" in result.stdout
+
+
+@pytest.mark.parametrize("env_id", [GRASP_ID, INSTANCE_ID])
+@pytest.mark.parametrize("obs_type", ["image", "state"])
+@pytest.mark.parametrize("action_type", ["continuous", "discrete"])
+def test_checkers(env_id, obs_type, action_type):
+    env = gymnasium.make(env_id, obs_type=obs_type, action_type=action_type, max_steps=4)
+    # gymnasium's checker also resets twice with the same seed and compares the observations.
+    gymnasium_check_env(env.unwrapped, skip_render_check=True)
+    sb3_check_env(env.unwrapped, warn=True)
+    env.close()
+
+
+def test_spaces_and_observations():
+    env = gymnasium.make(INSTANCE_ID, image_size=32)
+    assert env.observation_space == gymnasium.spaces.Box(0, 255, (32, 32, 4), np.uint8)
+    assert env.action_space == gymnasium.spaces.Box(-1.0, 1.0, (5,), np.float32)
+    observation, _ = env.reset(seed=3)
+    mask = observation[:, :, 3]
+    assert set(np.unique(mask)) <= {0, 255}
+    assert (mask == 255).any(), "the target should be visible at the start of this seeded episode"
+    env.close()
+
+    state_env = gymnasium.make(INSTANCE_ID, obs_type="state", num_objects=3)
+    observation, _ = state_env.reset(seed=3)
+    assert observation.shape == (5 + 7 * 3 + 3,) and observation.dtype == np.float32
+    target_one_hot = observation[-3:]
+    assert target_one_hot.sum() == 1.0 and target_one_hot[state_env.unwrapped.target_index] == 1.0
+    state_env.close()
+
+    discrete = gymnasium.make(GRASP_ID, action_type="discrete")
+    assert discrete.action_space == gymnasium.spaces.Discrete(9)
+    discrete.close()
+
+
+def test_same_seed_same_episode_across_envs_and_history():
+    fresh = KukaInstanceGraspEnv()
+    used = KukaInstanceGraspEnv()
+    for seed in (1, 2):
+        run_expert(used, seed)
+    observations_fresh, *_ = run_expert(fresh, 5)
+    poses_fresh = fresh._scene.object_poses()
+    observations_used, *_ = run_expert(used, 5)
+    poses_used = used._scene.object_poses()
+    assert len(observations_fresh) == len(observations_used)
+    for observation_fresh, observation_used in zip(observations_fresh, observations_used, strict=True):
+        np.testing.assert_array_equal(observation_fresh, observation_used)
+    np.testing.assert_array_equal(poses_fresh[0], poses_used[0])
+    np.testing.assert_array_equal(poses_fresh[1], poses_used[1])
+    other, _ = used.reset(seed=6)
+    assert not np.array_equal(other, observations_fresh[0])
+    fresh.close()
+    used.close()
+
+
+def test_scripted_lift_gets_reward_one_and_terminates():
+    env = KukaGraspEnv()
+    _, reward, terminated, truncated, info = run_expert(env, seed=0)
+    assert (reward, terminated, truncated) == (1.0, True, False)
+    assert info == {"is_success": True, "grasp_attempted": True, "object_lifted": True}
+    env.close()
+
+
+def test_grasp_in_the_air_gets_zero_and_terminates():
+    env = KukaGraspEnv()
+    _, reset_info = env.reset(seed=0)
+    _, reward, terminated, truncated, info = env.step(np.array([0.0, 0.0, 1.0, 0.0, 1.0], dtype=np.float32))
+    assert (reward, terminated, truncated) == (0.0, True, False)
+    assert info == {"is_success": False, "grasp_attempted": True, "object_lifted": False}
+    # Minari needs the same info keys from reset() and step().
+    assert reset_info.keys() == info.keys()
+    env.close()
+
+
+def test_truncated_at_the_step_limit_without_a_grasp():
+    env = KukaGraspEnv(max_steps=3, action_type="discrete")
+    env.reset(seed=0)
+    results = [env.step(4)[1:4] for _ in range(3)]  # +z three times: never grasps
+    assert results == [(0.0, False, False), (0.0, False, False), (0.0, False, True)]
+    env.close()
+
+
+def test_instance_task_rewards_only_the_target():
+    env = KukaInstanceGraspEnv()
+    env.reset(seed=0)
+    planned_target = env.target_index
+    action = env.expert_action()  # the expert fixes its grasp on the current target here
+    while action[4] <= 0.0:
+        env.step(action)
+        action = env.expert_action()
+    # Same scene, same grasp, but the episode's target is now another object: lifting the planned one is not enough.
+    env.target_index = (planned_target + 1) % env.num_objects
+    _, reward, terminated, _, info = env.step(action)
+    assert terminated and info["object_lifted"] and not info["is_success"] and reward == 0.0
+    env.close()
+
+    env = KukaInstanceGraspEnv()
+    _, reward, terminated, _, info = run_expert(env, seed=0)
+    assert terminated and info["is_success"] and reward == 1.0
+    env.close()
+
+
+@pytest.mark.parametrize("env_class", [KukaGraspEnv, KukaInstanceGraspEnv])
+def test_expert_success_on_a_seeded_sample(env_class):
+    # The benchmark measures >= 100 episodes; this sample only guards against a broken expert or physics.
+    env = env_class()
+    successes = sum(run_expert(env, seed)[1] for seed in range(100, 110))
+    assert successes >= 7, f"expert succeeded in {successes}/10 seeded episodes"
+    env.close()
+
+
+def test_discrete_expert_grasps():
+    env = KukaGraspEnv(action_type="discrete")
+    successes = sum(run_expert(env, seed)[1] for seed in range(100, 105))
+    assert successes >= 3, f"discrete expert succeeded in {successes}/5 seeded episodes"
+    env.close()
+
+
+def test_env_method_guide_through_subprocesses():
+    # Subprocesses start with a fresh gymnasium registry: the module prefix makes them import sb3_jsrl first.
+    venv = make_vec_env(f"sb3_jsrl:{GRASP_ID}", n_envs=2, seed=0, vec_env_cls=SubprocVecEnv)
+    adapter = GuideAdapter(EnvMethodGuide("expert_action"), venv)
+    observations = venv.reset()
+    successes = 0
+    for _ in range(8):
+        actions = adapter.act(observations)
+        assert actions.shape == (2, 5) and venv.action_space.contains(actions[0])
+        observations, rewards, _, _ = venv.step(actions)
+        successes += int(rewards.sum())
+    assert successes >= 1
+    venv.close()
+
+
+def test_cnn_policy_takes_the_four_channel_image():
+    env = KukaInstanceGraspEnv(action_type="discrete", image_size=36, max_steps=3)
+    model = DQN("CnnPolicy", env, buffer_size=64, learning_starts=8, batch_size=4, train_freq=4, seed=0)
+    model.learn(16)
+    action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
+    assert env.action_space.contains(int(action))
+    env.close()
+
+
+def test_render_options_and_validation():
+    env = KukaGraspEnv(render_mode="rgb_array", object_split="test", num_objects=2, camera_random=1.0)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (256, 256, 3) and frame.dtype == np.uint8
+    env.close()
+    env.close()  # idempotent
+    assert len(object_urdfs("train")) == 900 and len(object_urdfs("test")) == 100
+    assert not set(object_urdfs("train")) & set(object_urdfs("test"))
+    for kwargs in (
+        {"obs_type": "pixels"},
+        {"action_type": "box"},
+        {"image_size": 8},
+        {"num_objects": 0},
+        {"camera_random": 2.0},
+        {"object_split": "val"},
+        {"render_mode": "human"},
+        {"max_steps": 0},
+    ):
+        with pytest.raises(ValueError):
+            KukaGraspEnv(**kwargs)
+    env = KukaGraspEnv(action_type="discrete")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="integer in"):
+        env.step(9)
+    env.close()
