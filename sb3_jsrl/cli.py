@@ -9,6 +9,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 _SUCCESS_KEYS = ("is_success", "success")
@@ -87,7 +88,7 @@ def evaluate_guide_success(guide: Any, env: gym.Env, n_episodes: int, seed: int)
     """
     from sb3_jsrl.common.evaluation import evaluate_guide
 
-    venv = DummyVecEnv([lambda: env])
+    venv = DummyVecEnv([lambda: Monitor(env)])
     venv.seed(seed)
     successes: list[bool] = []
     reported = [False]

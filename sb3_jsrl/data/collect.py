@@ -42,6 +42,18 @@ def _batch(observation: Any) -> Any:
     return np.asarray(observation)[None]
 
 
+def _recoverable_env(env: gym.Env) -> gym.Env | None:
+    """The env itself if Minari can store its spec (so ``recover_environment()`` works), else ``None`` with a warning."""
+    if env.spec is None:
+        return None
+    try:
+        env.spec.to_json()
+    except (TypeError, ValueError) as error:
+        warnings.warn(f"The dataset will not record the env (recover_environment() will not work): {error}")
+        return None
+    return env
+
+
 def collect_dataset(
     env: str | gym.Env,
     policy: str | GuideLike,
@@ -117,7 +129,7 @@ def collect_dataset(
             return minari.create_dataset_from_buffers(
                 dataset_id,
                 episodes,
-                env=gym_env,
+                env=_recoverable_env(gym_env),
                 observation_space=gym_env.observation_space,
                 action_space=gym_env.action_space,
                 algorithm_name=algorithm_name,
