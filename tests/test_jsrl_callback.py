@@ -92,14 +92,16 @@ def test_vec_normalize_without_our_wrapper_is_refused_with_instructions():
 
 def test_on_policy_algorithms_are_refused():
     model = PPO("MlpPolicy", make_vec_env(CountingEnv), n_steps=16, batch_size=16)
-    with pytest.raises(TypeError, match="off-policy algorithm.*PPO"):
+    with pytest.raises(TypeError, match=r"off-policy algorithm.*PPO"):
         model.learn(16, callback=JSRLCallback(ConstantGuide(1.0), eval_env=CountingEnv(), horizons=[1]))
 
 
 class CustomLoopDQN(DQN):
     """An algorithm whose own rollout loop does not expose `buffer_actions` to callbacks."""
 
-    def collect_rollouts(self, env, callback, train_freq, replay_buffer, action_noise=None, learning_starts=0, log_interval=None):
+    def collect_rollouts(
+        self, env, callback, train_freq, replay_buffer, action_noise=None, learning_starts=0, log_interval=None
+    ):
         actions, _ = self._sample_action(learning_starts, action_noise, env.num_envs)
         _, _, _, infos = env.step(actions)
         callback.update_locals({"infos": infos})
@@ -136,7 +138,7 @@ def test_missing_guide_and_missing_horizon_are_explained():
     with pytest.raises(ValueError, match="needs a guide"):
         model.learn(10, callback=JSRLCallback(eval_env=lock_env()))
     guide = CombinationLockGuide.from_env(lock_env())
-    with pytest.raises(ValueError, match="horizon=..., horizons=... or an eval_env"), warnings.catch_warnings():
+    with pytest.raises(ValueError, match=r"horizon=\.\.\., horizons=\.\.\. or an eval_env"), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         model.learn(10, callback=JSRLCallback(guide))
 
@@ -180,9 +182,7 @@ def test_jsrl_metrics_are_logged_with_progress_bar_and_tensorboard(tmp_path):
     model = dqn(make_vec_env("sb3_jsrl/CombinationLock-v0", env_kwargs=LOCK), tensorboard_log=str(tmp_path / "tb"))
     model.set_logger(configure(str(tmp_path / "log"), ["csv", "tensorboard"]))
     guide = CombinationLockGuide.from_env(lock_env())
-    model.learn(
-        300, callback=JSRLCallback(guide, eval_env=lock_env(), horizons=[6, 0], eval_freq=100), progress_bar=True
-    )
+    model.learn(300, callback=JSRLCallback(guide, eval_env=lock_env(), horizons=[6, 0], eval_freq=100), progress_bar=True)
     header = (tmp_path / "log" / "progress.csv").read_text().splitlines()[0].split(",")
     expected = {"jsrl/horizon", "jsrl/stage", "jsrl/guide_fraction", "jsrl/eval_mean", "jsrl/moving_average", "jsrl/best"}
     assert expected <= set(header)

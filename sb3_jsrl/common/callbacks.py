@@ -231,14 +231,20 @@ class JSRLCallback(BaseCallback):
         return max_horizon
 
     def _setup_offline_parts(self) -> None:
+        model = self.model
+        assert isinstance(model, OffPolicyAlgorithm)
         if self.warm_start:
+            from sb3_jsrl.bc import BCGuide
             from sb3_jsrl.bc.warm_start import warm_start_actor
 
-            warm_start_actor(self.model, self.guide)
+            guide = self.train_wrapper.guide.guide
+            if not isinstance(guide, BCGuide):
+                raise TypeError(f"warm_start=True copies the weights of a BCGuide, but the guide is a {type(guide).__name__}")
+            warm_start_actor(model, guide)
         if self.offline_dataset is not None:
             from sb3_jsrl.data.offline import attach_offline_dataset
 
-            attach_offline_dataset(self.model, self.offline_dataset, fraction=self.offline_fraction)
+            attach_offline_dataset(model, self.offline_dataset, fraction=self.offline_fraction)
 
     # --- the JSRL steps -----------------------------------------------------------------------------------------
 

@@ -16,9 +16,9 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
     episode (steps ``0 .. h-1``) and the actions given to ``step`` are used afterwards; ``h = 0`` is the learner alone.
 
     Setting :attr:`horizon` (or :attr:`random_horizons`) never changes an episode under way: each sub-env picks up
-    the new horizon at its next episode start (or at once, if its episode has not taken a step yet). ``infos[i]["guide_acted"]`` and ``infos[i]["executed_action"]``
-    report, per step, who acted and what was executed, which :class:`~sb3_jsrl.JSRLCallback` uses to make the
-    replay buffer hold the executed actions.
+    the new horizon at its next episode start (or at once, if its episode has not taken a step yet).
+    ``infos[i]["guide_acted"]`` and ``infos[i]["executed_action"]`` report, per step, who acted and what was executed,
+    which :class:`~sb3_jsrl.JSRLCallback` uses to make the replay buffer hold the executed actions.
 
     :param venv: the vectorized environment to wrap (raw observations: the guide sees what this env returns)
     :param guide: an SB3 model or policy, an ``EnvMethodGuide``, a callable ``obs -> actions``, or a guide spec string

@@ -1,0 +1,83 @@
+"""
+Environment steps per second of plain SB3 against the same run with JSRLCallback at h = 0 and h = H (the guide acts on
+every step), side by side in one process, for SAC and DQN. Runs are interleaved and repeated; the median counts.
+
+The guide is an untrained model of the same algorithm, so h = H includes a real network forward pass per step; that
+inference is timed on its own and reported separately, as is the h = H ratio without it.
+
+Run: ``python benchmarks/overhead.py [--steps 5000] [--repeats 3]``
+"""
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+
+import torch as th
+from stable_baselines3 import DQN, SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.env_util import make_vec_env
+
+from sb3_jsrl import JSRLCallback
+from sb3_jsrl.common.guides import GuideAdapter
+
+CASES = {
+    "SAC": (SAC, "Pendulum-v1", {"learning_starts": 1000}),
+    "DQN": (DQN, "CartPole-v1", {"learning_starts": 1000}),
+}
+
+
+def steps_per_second(algo: type[BaseAlgorithm], env_id: str, kwargs: dict, steps: int, horizon: int | None) -> float:
+    env = make_vec_env(env_id, seed=0)
+    model = algo("MlpPolicy", env, seed=0, **kwargs)
+    callback = None
+    if horizon is not None:
+        guide = algo("MlpPolicy", make_vec_env(env_id), seed=1)
+        callback = JSRLCallback(guide, eval_env=make_vec_env(env_id), horizons=[horizon], eval_freq=10 * steps)
+    start = time.perf_counter()
+    model.learn(steps, callback=callback)
+    return steps / (time.perf_counter() - start)
+
+
+def guide_inference_seconds(algo: type[BaseAlgorithm], env_id: str, calls: int = 2000) -> float:
+    env = make_vec_env(env_id)
+    adapter = GuideAdapter(algo("MlpPolicy", env, seed=1), env)
+    obs = env.reset()
+    start = time.perf_counter()
+    for _ in range(calls):
+        adapter.act(obs)
+    return (time.perf_counter() - start) / calls
+
+
+def median_of(repeats: int, run: Callable[[], float]) -> float:
+    return statistics.median(run() for _ in range(repeats))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=5000, help="environment steps per run (the first 1000 are warm-up)")
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    th.set_num_threads(1)
+
+    print("| algorithm | plain steps/s | h = 0 | ratio | h = H | ratio | guide inference | h = H ratio without it |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for name, (algo, env_id, kwargs) in CASES.items():
+        results: dict[str, list[float]] = {"plain": [], "h0": [], "hH": []}
+        for _ in range(args.repeats):
+            # Interleaved, so a slow spell of the machine hits all three alike.
+            results["plain"].append(steps_per_second(algo, env_id, kwargs, args.steps, None))
+            results["h0"].append(steps_per_second(algo, env_id, kwargs, args.steps, 0))
+            results["hH"].append(steps_per_second(algo, env_id, kwargs, args.steps, 10**9))
+        plain, h0, h_full = (statistics.median(results[key]) for key in ("plain", "h0", "hH"))
+        inference = median_of(args.repeats, lambda algo=algo, env_id=env_id: guide_inference_seconds(algo, env_id))
+        without_inference = 1.0 / (1.0 / h_full - inference)
+        print(
+            f"| {name} ({env_id}) | {plain:.0f} | {h0:.0f} | {h0 / plain:.3f} | {h_full:.0f} | {h_full / plain:.3f} "
+            f"| {inference * 1e6:.0f} us/step | {without_inference / plain:.3f} |"
+        )
+    print(f"\n{args.steps} steps per run, median of {args.repeats} interleaved runs, torch on 1 thread")
+
+
+if __name__ == "__main__":
+    main()
