@@ -71,9 +71,7 @@ def test_discrete_algorithms_store_the_raw_guide_action_and_keep_epsilon_greedy(
         seed=0,
     )
     guide = ConstantGuide(GUIDE_DISCRETE_ACTION, discrete=True)
-    model.learn(
-        300, callback=JSRLCallback(guide, eval_env=CountingEnv(discrete=True), horizons=[HORIZON], eval_freq=10_000)
-    )
+    model.learn(300, callback=JSRLCallback(guide, eval_env=CountingEnv(discrete=True), horizons=[HORIZON], eval_freq=10_000))
     check_buffer(model, GUIDE_DISCRETE_ACTION, lambda executed: executed)
     t, stored, _ = stored_transitions(model)
     learner = stored[t >= HORIZON]
