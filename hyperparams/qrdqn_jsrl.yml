@@ -3,8 +3,9 @@
 
 # The paper's lower-bound task (Theorem 4.1): 12 positions, 4 actions, so epsilon-greedy from scratch needs about
 # 4 ** 12 episodes to see one reward. The guide is the lock's optimal policy with 5% random actions; the curriculum
-# hands the learner one more position per stage (H1 = 12, 12 stages), with the paper's stage rule (the moving
-# average of 2 evaluations within 5% of the best so far). DQN also learns off-policy from the guide's own steps.
+# hands the learner one more position per stage (H1, measured as the guide's episode length, is the lock's horizon;
+# 12 stages), with the paper's stage rule (the moving average of 2 evaluations within 5% of the best so far).
+# DQN also learns off-policy from the guide's own steps.
 sb3_jsrl/CombinationLock-v0:
   n_timesteps: !!float 30000
   policy: 'MlpPolicy'
@@ -28,7 +29,7 @@ sb3_jsrl/CombinationLock-v0:
         guide: combination_lock?epsilon=0.05&seed=0
   callback:
     - sb3_jsrl.zoo.ZooJSRLCallback:
-        horizon: 12
+        n_horizon_episodes: 10
         n_stages: 12
         eval_freq: 500
         n_eval_episodes: 10

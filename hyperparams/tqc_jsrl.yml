@@ -7,8 +7,8 @@
 #   callback: sb3_jsrl.zoo.ZooJSRLCallback  -- the curriculum; it evaluates the combined policy on an env that
 #     mirrors the training env (use sb3_jsrl.JSRLCallback instead to judge the returns of training episodes).
 
-# The zoo's tuned TQC settings; the energy-pumping guide replaces the zoo's exploration tricks, so the learner does
-# not have to find the goal by chance.
+# The zoo's tuned TQC settings (gSDE exploration included), with 30k instead of 50k steps: the energy-pumping guide
+# (sb3_jsrl.common.scripted_guides.MountainCarEnergyGuide, return about 89) shows the learner the goal from the start.
 MountainCarContinuous-v0:
   n_timesteps: !!float 30000
   policy: 'MlpPolicy'
@@ -35,3 +35,33 @@ MountainCarContinuous-v0:
         window: 3
         tolerance: 0.05
         verbose: 1
+
+# Grasping from 48x48 camera images (JSRL paper, Section 6.2), the privileged scripted expert as guide (about 85%
+# success in about 7 steps). H1 is measured from 20 expert episodes; evaluation every 1000 steps with a window of
+# 3, as the paper's grasping runs.
+sb3_jsrl/KukaGrasp-v0: &kuka
+  n_timesteps: !!float 20000
+  policy: 'CnnPolicy'
+  buffer_size: 20000
+  batch_size: 128
+  learning_rate: !!float 3e-4
+  learning_starts: 200
+  gamma: 0.9
+  tau: 0.01
+  train_freq: 1
+  gradient_steps: 1
+  vec_env_wrapper:
+    - sb3_jsrl.JSRLVecEnvWrapper:
+        guide: kuka_expert
+  callback:
+    - sb3_jsrl.zoo.ZooJSRLCallback:
+        n_stages: 5
+        n_horizon_episodes: 20
+        eval_freq: 1000
+        n_eval_episodes: 10
+        window: 3
+        tolerance: 0.05
+        verbose: 1
+
+# Instance grasping: a fourth image channel marks the target; the expert grasps the target.
+sb3_jsrl/KukaInstanceGrasp-v0: *kuka

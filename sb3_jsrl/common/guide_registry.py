@@ -96,11 +96,7 @@ def register_guide(name: str, factory: GuideFactory) -> None:
     _REGISTRY[name] = factory
 
 
-def algorithm_classes() -> dict[str, type[BaseAlgorithm]]:
-    """
-    :return: the algorithm classes of stable-baselines3 and sb3-contrib by lower-case name (``sac``, ``qrdqn``, ...),
-        the ``ALGO`` of ``"ALGO:path.zip"`` specs
-    """
+def _algorithm_classes() -> dict[str, type[BaseAlgorithm]]:
     import sb3_contrib
     import stable_baselines3
 
@@ -187,7 +183,7 @@ def load_guide(spec: str, base_dir: str | None = None, venv: VecEnv | None = Non
         from sb3_jsrl.bc import BCGuide
 
         return BCGuide.load(str(_resolve_path(path, base_dir, spec)))
-    algorithms = algorithm_classes()
+    algorithms = _algorithm_classes()
     if prefix.lower() not in algorithms:
         raise ValueError(
             f"The guide spec {spec!r} starts with {prefix!r}, which is neither 'bc' nor an SB3 / sb3-contrib algorithm "

@@ -33,11 +33,13 @@ def main(argv: list[str] | None = None) -> None:
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     if len(argv) == 0 or argv[0] in ("-h", "--help"):
+        asked = len(argv) > 0
         print(
             "usage: jsrl-zoo {train,enjoy,plot_train,plot_from_file,all_plots} [rl_zoo3 flags]\n"
-            f"JSRL algorithms: {', '.join(JSRL_ALGOS)} (hyperparams: {default_config('sac_jsrl').parent})"
+            f"JSRL algorithms: {', '.join(JSRL_ALGOS)} (hyperparams: {default_config('sac_jsrl').parent})",
+            file=sys.stdout if asked else sys.stderr,
         )
-        sys.exit(0 if len(argv) > 0 else 2)
+        sys.exit(0 if asked else 2)
     # Imported here, not at the top: rl_zoo3 (the ``zoo`` extra) imports optuna, plotting and the hub client.
     from rl_zoo3.cli import main as zoo_main
 
