@@ -122,7 +122,9 @@ def test_early_stopping_keeps_the_best_validation_weights():
     losses = guide.validation_losses
     assert len(losses) < 300 and len(guide.train_losses) == len(losses)
     assert guide.training["best_validation_loss"] == min(losses) == losses[guide.training["best_epoch"]]
-    assert len(losses) - 1 - guide.training["best_epoch"] == 3
+
+    tiny_improvements = train_bc("test/early-v0", net_arch=[32], n_epochs=300, patience=3, min_delta=1.0)
+    assert len(tiny_improvements.validation_losses) == 4  # no epoch after the first improves by 1.0
 
 
 @pytest.mark.parametrize(

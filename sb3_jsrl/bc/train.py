@@ -126,6 +126,7 @@ def train_bc(
     min_epoch_steps: int = 50,
     validation_fraction: float = 0.1,
     patience: int = 20,
+    min_delta: float = 1e-5,
     device: th.device | str = "auto",
     progress_bar: bool = False,
     verbose: int = 0,
@@ -152,7 +153,10 @@ def train_bc(
     :param min_epoch_steps: an epoch makes at least this many gradient steps (several passes over a tiny dataset),
         so that ``patience`` counts comparable amounts of training whatever the dataset size
     :param validation_fraction: fraction of episodes held out to measure the validation loss (0 to train on all)
-    :param patience: stop after this many epochs without a better validation loss, keeping the best weights
+    :param patience: stop after this many epochs without a validation loss ``min_delta`` below the best so far; the
+        weights of the lowest validation loss are kept
+    :param min_delta: smaller improvements do not count (a separable Discrete dataset drives cross-entropy towards 0
+        forever in ever smaller steps)
     :param device: torch device
     :param progress_bar: show a tqdm progress bar over epochs
     :param verbose: 1 prints the losses of every epoch
@@ -218,6 +222,7 @@ def train_bc(
         n_epochs=n_epochs,
         min_epoch_steps=min_epoch_steps,
         patience=patience,
+        min_delta=min_delta,
         progress_bar=progress_bar,
         verbose=verbose,
     )
@@ -263,6 +268,7 @@ def _fit(
     n_epochs: int,
     min_epoch_steps: int,
     patience: int,
+    min_delta: float,
     progress_bar: bool,
     verbose: int,
 ) -> dict[str, Any]:
@@ -270,6 +276,7 @@ def _fit(
     train_losses: list[float] = []
     validation_losses: list[float] = []
     best_loss, best_epoch, best_state = np.inf, 0, copy.deepcopy(network.state_dict())
+    reference_loss, last_improvement = np.inf, 0
     steps_per_epoch = -(-len(train_indices) // batch_size)
     passes_per_epoch = max(1, -(-min_epoch_steps // steps_per_epoch))
     gradient_steps = 0
@@ -295,7 +302,9 @@ def _fit(
                 postfix["validation_loss"] = f"{validation_losses[-1]:.4g}"
                 if validation_losses[-1] < best_loss:
                     best_loss, best_epoch, best_state = validation_losses[-1], epoch, copy.deepcopy(network.state_dict())
-                elif epoch - best_epoch >= patience:
+                if validation_losses[-1] < reference_loss - min_delta:
+                    reference_loss, last_improvement = validation_losses[-1], epoch
+                elif epoch - last_improvement >= patience:
                     break
             epochs.set_postfix(postfix)
             if verbose >= 1:

@@ -92,10 +92,11 @@ def _module_pairs(model: OffPolicyAlgorithm, network: BCNetwork) -> tuple[list[t
 
 def warm_start_actor(model: OffPolicyAlgorithm, guide: BCGuide) -> list[str]:
     """
-    Copy the BC guide's weights into the learner's actor (SAC, TQC, TD3, DDPG) or Q-network (DQN, QR-DQN) wherever
-    names and shapes match, and into the matching target network. Train the guide with the learner's ``net_arch``
-    and features extractor for a complete copy. Parameters that do not match are left as initialised (with a
-    warning listing them).
+    Copy the BC guide's weights into the learner's actor (SAC, TQC, TD3, DDPG) or Q-network (DQN, QR-DQN), layer by
+    layer from the input while names and shapes match, and into the matching target network. Train the guide with
+    the learner's ``net_arch`` and features extractor for a complete copy. From the first mismatch on, parameters
+    are left as initialised (with a warning listing them): QR-DQN, for one, gets the hidden layers but not its
+    quantile head.
 
     :param model: the learner
     :param guide: a trained :class:`~sb3_jsrl.bc.BCGuide` with the learner's spaces
@@ -111,13 +112,17 @@ def warm_start_actor(model: OffPolicyAlgorithm, guide: BCGuide) -> list[str]:
     pairs, target_name = _module_pairs(model, _without_normalization(guide.network))
     copied: list[str] = []
     mismatched: list[str] = []
+    # The modules form a chain (extractor, hidden layers, head): a layer's weights only mean something on the
+    # features the layers before it compute, so copying stops at the first mismatch.
     for prefix, learner_module, bc_module in pairs:
         source = bc_module.state_dict()
         target = learner_module.state_dict()
         for name, tensor in target.items():
-            if name in source and source[name].shape == tensor.shape:
+            if not mismatched and name in source and source[name].shape == tensor.shape:
                 target[name] = source[name].to(tensor.device, tensor.dtype)
                 copied.append(f"{prefix}.{name}")
+            elif mismatched:
+                mismatched.append(f"{prefix}.{name} (after the mismatch)")
             else:
                 found = tuple(source[name].shape) if name in source else "absent"
                 mismatched.append(f"{prefix}.{name} {tuple(tensor.shape)} (BC: {found})")
