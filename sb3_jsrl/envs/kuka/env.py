@@ -17,12 +17,12 @@ ActionType = Literal["continuous", "discrete"]
 # Physics budget per env step, retuned from the reference (80 sub-steps per action, 1000 per grasp, ~2500 per reset)
 # together with the expert; benchmarks/kuka_speed.py measures the resulting speed and expert success.
 TIME_STEP = 1.0 / 120.0
-SOLVER_ITERATIONS = 50
+SOLVER_ITERATIONS = 10
 ACTION_REPEAT = 6
 SETTLE_STEPS = 20
 SETTLE_TIME_STEP = 1.0 / 60.0
-CLOSE_STEPS = 13
-LIFT_STEPS = 23
+CLOSE_STEPS = 8
+LIFT_STEPS = 20
 
 # Cartesian limits of the end effector (m), its start pose and the per-step move sizes.
 WORKSPACE_LOW = np.array([0.42, -0.16, 0.09])
@@ -160,8 +160,8 @@ class KukaGraspEnv(gymnasium.Env):
         )
         self._projection_matrix = client.computeProjectionMatrixFOV(_CAMERA_FOV + 2.0 * jitter[2], 1.0, 0.01, 10.0)
         chosen = rng.choice(len(self._urdfs), size=self.num_objects, replace=False)
-        self._scene.arm.reset(START_POSITION, 0.0)
-        self._scene.replace_objects([self._urdfs[i] for i in chosen], rng, SETTLE_STEPS, SETTLE_TIME_STEP)
+        self._scene.clear(START_POSITION, 0.0)
+        self._scene.add_objects([self._urdfs[i] for i in chosen], rng, SETTLE_STEPS, SETTLE_TIME_STEP)
         self.target_index = int(rng.integers(self.num_objects)) if self.instance_task else 0
         self._steps = 0
         self._expert_plan = None

@@ -43,6 +43,7 @@ class KukaScene:
         for link in (-1, 0):
             self.client.changeVisualShape(self.arm.uid, link, rgbaColor=[0.0, 0.0, 0.0, 0.0])
         self.object_uids: list[int] = []
+        self._empty_state: int | None = None
         self._connected = True
 
     def simulate(self, n_steps: int) -> None:
@@ -50,20 +51,36 @@ class KukaScene:
         for _ in range(n_steps):
             self.client.stepSimulation()
 
-    def replace_objects(self, urdfs: list[str], rng: np.random.Generator, settle_steps: int, settle_time_step: float) -> None:
+    def clear(self, arm_position: np.ndarray, arm_yaw: float) -> None:
         """
-        Remove the previous episode's objects and drop new ones at random places, apart from each other where
-        possible (rejection sampling of their outlines; an object that finds no free place is dropped on top).
+        Remove the objects and bring the arm back to its start pose, with the solver's caches as after the first
+        call, so that an episode does not depend on the ones before it (same seed, same episode, bit for bit).
+
+        :param arm_position: the end effector's start position
+        :param arm_yaw: the gripper's start yaw
+        """
+        # Removing in reverse order hands the same body ids back to the next episode's objects.
+        for uid in reversed(self.object_uids):
+            self.client.removeBody(uid)
+        self.object_uids = []
+        if self._empty_state is None:
+            self.arm.reset(arm_position, arm_yaw)
+            self._empty_state = self.client.saveState()
+        else:
+            self.client.restoreState(stateId=self._empty_state)
+        # restoreState brings back positions, velocities and contact information, but not the motor targets.
+        self.arm.reset(arm_position, arm_yaw)
+
+    def add_objects(self, urdfs: list[str], rng: np.random.Generator, settle_steps: int, settle_time_step: float) -> None:
+        """
+        Drop objects at random places, apart from each other where possible (rejection sampling of their outlines;
+        an object that finds no free place is dropped on top), and let them settle.
 
         :param urdfs: the objects to load
         :param rng: the env's random generator (positions and yaws)
         :param settle_steps: physics steps to let the objects come to rest
         :param settle_time_step: their length (s): coarser than the episode's steps, for a cheap reset
         """
-        # Removing in reverse order hands the same body ids back to the next episode's objects.
-        for uid in reversed(self.object_uids):
-            self.client.removeBody(uid)
-        self.object_uids = []
         placed: list[tuple[np.ndarray, np.ndarray]] = []
         for urdf in urdfs:
             orientation = self.client.getQuaternionFromEuler([0.0, 0.0, rng.uniform(-np.pi, np.pi)])
