@@ -213,7 +213,11 @@ class KukaGraspEnv(gymnasium.Env):
             vertices = [self._scene.object_vertices(i) for i in range(n_objects)]
             poses = [self._scene.object_pose(i) for i in range(n_objects)]
             candidates = [self.target_index] if self.instance_task else list(range(n_objects))
-            self._expert_plan = expert.plan_grasp(vertices, poses, candidates)
+            arm = self._scene.arm
+            grid = None
+            if self.action_type == "discrete":
+                grid = expert.DiscreteGrid(arm.target_position[:2].copy(), arm.target_yaw, MAX_MOVE, MAX_YAW)
+            self._expert_plan = expert.plan_grasp(vertices, poses, candidates, grid)
         centre, closing_direction = self._expert_plan.in_world(*self._scene.object_pose(self._expert_plan.object_index))
         arm = self._scene.arm
         goal_position, goal_yaw = expert.grasp_pose(centre, closing_direction, arm.target_yaw, GRASP_Z)

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sb3_jsrl.envs.kuka.robot import end_effector_xy_for
+from sb3_jsrl.envs.kuka.robot import closing_direction, end_effector_xy_for, grasp_centre_for
 
 # Where the open finger tips are, around the point between them (m): from the centre along the closing direction
 # (inner and outer face) and across it (half the tip's width), measured on kuka_with_gripper2.sdf.
@@ -45,6 +45,35 @@ class GraspPlan:
         return centre[:2], math.atan2(direction[1], direction[0])
 
 
+@dataclass(frozen=True)
+class DiscreteGrid:
+    """
+    The poses a discrete policy can reach from where the gripper is: whole moves along each axis, whole yaw turns.
+
+    :param origin: the end effector's current x-y
+    :param yaw: the gripper's current yaw
+    :param move: the length of one move (m)
+    :param yaw_move: the angle of one turn (radians)
+    """
+
+    origin: np.ndarray
+    yaw: float
+    move: float
+    yaw_move: float
+
+    def snap(self, centre: np.ndarray, direction: float) -> tuple[np.ndarray, float]:
+        """
+        :param centre: the wanted point between the finger tips
+        :param direction: the wanted closing direction (radians)
+        :return: the point between the finger tips and the closing direction of the nearest reachable pose
+        """
+        wanted_yaw = nearest_grasp_yaw(direction, self.yaw)
+        yaw = self.yaw + round((wanted_yaw - self.yaw) / self.yaw_move) * self.yaw_move
+        end_effector = end_effector_xy_for(centre, yaw)
+        end_effector = self.origin + np.round((end_effector - self.origin) / self.move) * self.move
+        return grasp_centre_for(end_effector, yaw), closing_direction(yaw)
+
+
 def finger_clearance(points: np.ndarray, centre: np.ndarray, direction: float) -> float:
     """
     :param points: x-y points of the objects (n, 2)
@@ -62,7 +91,12 @@ def finger_clearance(points: np.ndarray, centre: np.ndarray, direction: float) -
     return float(np.min(np.hypot(gap_along, gap_across)))
 
 
-def plan_grasp(vertices: list[np.ndarray], poses: list[tuple[np.ndarray, np.ndarray]], candidates: list[int]) -> GraspPlan:
+def plan_grasp(
+    vertices: list[np.ndarray],
+    poses: list[tuple[np.ndarray, np.ndarray]],
+    candidates: list[int],
+    grid: DiscreteGrid | None = None,
+) -> GraspPlan:
     """
     Try ``N_DIRECTIONS`` closing directions on each candidate object and keep the grasp whose open finger tips
     come down farthest from everything (the object itself included: it must fit between the tips).
@@ -70,10 +104,12 @@ def plan_grasp(vertices: list[np.ndarray], poses: list[tuple[np.ndarray, np.ndar
     :param vertices: every object's collision-mesh vertices in world coordinates (k_i, 3)
     :param poses: every object's base position and rotation matrix
     :param candidates: the objects that may be grasped
+    :param grid: for discrete actions, the reachable poses: each grasp is judged where the gripper can really close
+        (its distance from the wanted centre counts against it)
     :return: the best grasp
     """
     all_points = np.concatenate([object_vertices[:, :2] for object_vertices in vertices])
-    best: tuple[float, int, np.ndarray, float] | None = None
+    best: tuple[float, int, np.ndarray, float, float] | None = None
     for index in candidates:
         points = vertices[index][:, :2]
         for direction in np.arange(N_DIRECTIONS) * math.pi / N_DIRECTIONS:
@@ -81,12 +117,18 @@ def plan_grasp(vertices: list[np.ndarray], poses: list[tuple[np.ndarray, np.ndar
             across_axis = np.array([-axis[1], axis[0]])
             along, across = points @ axis, points @ across_axis
             centre = (along.min() + along.max()) / 2.0 * axis + (across.min() + across.max()) / 2.0 * across_axis
+            score = 0.0
+            if grid is not None:
+                wanted = centre
+                centre, direction = grid.snap(centre, direction)
+                score = -float(np.linalg.norm(centre - wanted))
             clearance = finger_clearance(all_points, centre, direction)
-            if best is None or clearance > best[0]:
-                best = (clearance, index, centre, direction)
+            score += clearance
+            if best is None or score > best[0]:
+                best = (score, index, centre, direction, clearance)
     if best is None:
         raise ValueError("plan_grasp needs at least one candidate object")
-    clearance, index, centre, direction = best
+    _, index, centre, direction, clearance = best
     position, rotation = poses[index]
     grasp_height = float(vertices[index][:, 2].min())
     local_centre = rotation.T @ (np.array([centre[0], centre[1], grasp_height]) - position)
@@ -104,18 +146,27 @@ def wrap_to_half_turn(angle: float) -> float:
     return (angle + math.pi / 2.0) % math.pi - math.pi / 2.0
 
 
-def grasp_pose(centre: np.ndarray, closing_direction: float, current_yaw: float, grasp_z: float) -> tuple[np.ndarray, float]:
+def nearest_grasp_yaw(direction: float, current_yaw: float) -> float:
+    """
+    :param direction: the world direction (radians) the fingers should close along
+    :param current_yaw: the gripper's current yaw
+    :return: of the gripper yaws that close along it (half a turn apart), the nearest to ``current_yaw``
+    """
+    # The fingers close along the world direction -yaw (see robot.closing_direction).
+    base = wrap_to_half_turn(-direction)
+    yaws = [yaw for yaw in (base - math.pi, base, base + math.pi) if abs(yaw) <= _YAW_LIMIT]
+    return min(yaws, key=lambda candidate: abs(candidate - current_yaw))
+
+
+def grasp_pose(centre: np.ndarray, direction: float, current_yaw: float, grasp_z: float) -> tuple[np.ndarray, float]:
     """
     :param centre: the x-y point the fingers should close around
-    :param closing_direction: the world direction (radians) the fingers should close along
+    :param direction: the world direction (radians) the fingers should close along
     :param current_yaw: the gripper's current yaw (of the equivalent yaws, the nearest is chosen)
     :param grasp_z: end-effector height at which the fingers close
     :return: the end-effector position and the gripper yaw to close the fingers at
     """
-    # The fingers close along the world direction -yaw (see robot.closing_direction).
-    base = wrap_to_half_turn(-closing_direction)
-    yaws = [yaw for yaw in (base - math.pi, base, base + math.pi) if abs(yaw) <= _YAW_LIMIT]
-    yaw = min(yaws, key=lambda candidate: abs(candidate - current_yaw))
+    yaw = nearest_grasp_yaw(direction, current_yaw)
     xy = end_effector_xy_for(centre, yaw)
     return np.array([xy[0], xy[1], grasp_z]), yaw
 

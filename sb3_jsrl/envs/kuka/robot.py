@@ -43,8 +43,21 @@ def end_effector_xy_for(grasp_centre: np.ndarray, yaw: float) -> np.ndarray:
     :param yaw: the gripper yaw it will have there
     :return: the end-effector x-y that puts the finger midpoint there
     """
+    return np.asarray(grasp_centre) - _grasp_centre_offset(yaw)
+
+
+def grasp_centre_for(end_effector_xy: np.ndarray, yaw: float) -> np.ndarray:
+    """
+    :param end_effector_xy: the end effector's x-y
+    :param yaw: the gripper yaw
+    :return: the x-y of the point between the finger tips (the inverse of :func:`end_effector_xy_for`)
+    """
+    return np.asarray(end_effector_xy) + _grasp_centre_offset(yaw)
+
+
+def _grasp_centre_offset(yaw: float) -> np.ndarray:
     direction = closing_direction(yaw) + math.pi / 2.0
-    return np.asarray(grasp_centre) - _GRASP_CENTRE_OFFSET * np.array([math.cos(direction), math.sin(direction)])
+    return _GRASP_CENTRE_OFFSET * np.array([math.cos(direction), math.sin(direction)])
 
 
 class KukaArm:
