@@ -74,6 +74,8 @@ def test_image_observations_go_through_nature_cnn_channel_first_and_training_is_
         assert th.equal(tensor, twin.network.state_dict()[name]), name
     single, _ = guide.predict(observations[0])
     assert np.ndim(single) == 0 and single == actions[0]
+    # Behind VecTransposeImage the guide sees channel-first images and acts the same.
+    np.testing.assert_array_equal(guide.predict(np.moveaxis(observations, -1, 1))[0], actions)
 
 
 @pytest.mark.parametrize("action_type, observation_type", [("box", "vector"), ("discrete", "dict"), ("box", "image")], ids=str)

@@ -13,7 +13,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.utils import get_device, is_vectorized_observation
 from torch import nn
 
-from sb3_jsrl.bc.network import BCNetwork, ObservationBatch
+from sb3_jsrl.bc.network import BCNetwork, ObservationBatch, to_env_layout
 from sb3_jsrl.bc.spaces_json import space_from_json, space_to_json
 
 FILE_FORMAT = "sb3-jsrl-bc-guide"
@@ -106,12 +106,14 @@ class BCGuide:
         SB3's ``predict``. Box actions are the regressed mean whatever ``deterministic`` says (an MSE-trained
         network has no spread to sample from); Discrete actions are sampled from the softmax when it is ``False``.
 
-        :param observation: one observation or a batch (images channel-last, as the env gives them)
+        :param observation: one observation or a batch (images channel-last as the env gives them, or channel-first
+            as ``VecTransposeImage`` gives them)
         :param state: unused (the guide is not recurrent)
         :param episode_start: unused
         :param deterministic: see above
         :return: the actions (batched like ``observation``) and ``None``
         """
+        observation = to_env_layout(observation, self.observation_space)
         vectorized = is_vectorized_observation(observation, self.observation_space)  # type: ignore[arg-type]
         if not vectorized:
             if isinstance(observation, dict):

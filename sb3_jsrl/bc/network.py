@@ -37,6 +37,22 @@ def network_observation_space(observation_space: spaces.Space) -> spaces.Space:
     return observation_space
 
 
+def to_env_layout(observation: ObservationBatch, observation_space: spaces.Space) -> ObservationBatch:
+    """
+    :param observation: one observation or a batch, images channel-last or channel-first (behind ``VecTransposeImage``)
+    :param observation_space: the env's observation space (images channel-last)
+    :return: the observation with every image channel-last, as the env gives it
+    """
+    if isinstance(observation, dict) and isinstance(observation_space, spaces.Dict):
+        return {key: to_env_layout(value, observation_space[key]) for key, value in observation.items()}  # type: ignore[misc]
+    array = np.asarray(observation)
+    if _is_channel_last_image(observation_space):
+        height, width, channels = observation_space.shape  # type: ignore[misc]
+        if array.shape[-3:] == (channels, height, width) and array.shape[-3:] != (height, width, channels):
+            return np.moveaxis(array, -3, -1)
+    return array
+
+
 def default_features_extractor(observation_space: spaces.Space) -> type[BaseFeaturesExtractor]:
     """:return: the extractor SB3 would pick (``MultiInputPolicy``, ``CnnPolicy`` or ``MlpPolicy``) for this space"""
     if isinstance(observation_space, spaces.Dict):
