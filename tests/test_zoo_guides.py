@@ -6,9 +6,10 @@ import pytest
 from stable_baselines3 import DQN, SAC
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper, VecFrameStack, VecNormalize
+from test_bc_support import expert_dataset
 
-import sb3_jsrl  # noqa: F401  (registers sb3_jsrl/CombinationLock-v0)
 from sb3_jsrl import EnvMethodGuide, JSRLVecEnvWrapper
+from sb3_jsrl.bc import BCGuide, train_bc
 from sb3_jsrl.common import guide_registry
 from sb3_jsrl.common.guide_registry import load_guide, register_guide, registered_guides
 from sb3_jsrl.common.scripted_guides import MountainCarEnergyGuide
@@ -149,3 +150,15 @@ def test_saved_dqn_guide_is_a_predicting_guide(tmp_path):
     wrapped.reset()
     _, _, _, infos = wrapped.step(np.zeros(1, dtype=np.int64))
     assert infos[0]["guide_acted"]
+
+
+def test_bc_guide_files_load_by_spec(tmp_path, monkeypatch):
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "datasets"))
+    dataset = expert_dataset("test_zoo/known-expert-v0", n_episodes=5)
+    train_bc(dataset, net_arch=[8], n_epochs=1, min_epoch_steps=1).save(tmp_path / "guide.pt")
+    monkeypatch.chdir(tmp_path)
+    guide = load_guide("bc:guide.pt")
+    assert isinstance(guide, BCGuide)
+    observations = np.stack([dataset.observation_space.sample() for _ in range(3)])
+    actions, _ = guide.predict(observations, deterministic=True)
+    assert actions.shape == (3, *dataset.action_space.shape)
