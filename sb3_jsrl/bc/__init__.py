@@ -3,5 +3,6 @@
 from sb3_jsrl.bc.guide import BCGuide
 from sb3_jsrl.bc.network import BCNetwork
 from sb3_jsrl.bc.train import train_bc
+from sb3_jsrl.bc.warm_start import warm_start_actor
 
-__all__ = ["BCGuide", "BCNetwork", "train_bc"]
+__all__ = ["BCGuide", "BCNetwork", "train_bc", "warm_start_actor"]

@@ -88,12 +88,9 @@ class BCGuide:
             low, high = self.action_space.low, self.action_space.high
             scaled = output.cpu().numpy().reshape((-1, *self.action_space.shape))
             return np.clip(low + (scaled + 1.0) * 0.5 * (high - low), low, high).astype(self.action_space.dtype)
-        assert isinstance(self.action_space, spaces.Discrete)
-        if deterministic:
-            choice = output.argmax(dim=1)
-        else:
-            choice = th.distributions.Categorical(logits=output).sample()
-        return choice.cpu().numpy().astype(np.int64) + int(self.action_space.start)
+        choice = output.argmax(dim=1) if deterministic else th.distributions.Categorical(logits=output).sample()
+        # BCNetwork accepts only Box and Discrete action spaces, so this one is Discrete.
+        return choice.cpu().numpy().astype(np.int64) + int(self.action_space.start)  # type: ignore[attr-defined, operator]
 
     def predict(
         self,
