@@ -190,7 +190,8 @@ def test_cnn_policy_takes_the_four_channel_image():
 
 
 def test_render_options_and_validation():
-    env = KukaGraspEnv(render_mode="rgb_array", object_split="test", num_objects=2, camera_random=1.0)
+    env = KukaGraspEnv(render_mode="rgb_array", object_split="test", num_objects=2, camera_random=1.0, max_steps=3)
+    gymnasium_check_env(env)  # with its render checks this time
     env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (256, 256, 3) and frame.dtype == np.uint8

@@ -75,8 +75,8 @@ class KukaGraspEnv(gymnasium.Env):
 
     :param obs_type: ``"image"`` or ``"state"``
     :param action_type: ``"continuous"`` (Box) or ``"discrete"`` (for DQN / QR-DQN)
-    :param image_size: width and height of the image observation in pixels
-    :param num_objects: objects in the tray
+    :param image_size: width and height of the image observation in pixels (at least 16)
+    :param num_objects: objects in the tray (at least 1)
     :param object_split: ``"train"`` (900 objects) or ``"test"`` (100 held-out objects)
     :param camera_random: in [0, 1]: how much the camera's yaw, pitch and field of view vary per episode
     :param max_steps: steps before the episode is truncated
@@ -286,7 +286,7 @@ class KukaInstanceGraspEnv(KukaGraspEnv):
     Instance grasping: as :class:`KukaGraspEnv`, but each episode samples a target object and only lifting it is
     rewarded. Image observations get a fourth channel, the target's segmentation mask (255 on the target, else 0),
     so the image stays one channel-last uint8 Box that SB3's ``CnnPolicy`` takes as is; state observations end
-    with a one-hot of the target.
+    with a one-hot of the target. ``target_index`` is the target's index among the episode's objects.
     """
 
     instance_task: ClassVar[bool] = True
