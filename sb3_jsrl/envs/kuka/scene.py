@@ -5,7 +5,7 @@ import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
 from sb3_jsrl.envs.kuka.assets import asset
-from sb3_jsrl.envs.kuka.robot import KukaArm
+from sb3_jsrl.envs.kuka.robot import OPEN_FINGER_ANGLE, KukaArm
 
 # Top of the tray's flat floor and its extent in x-y (the walls slope outwards from there), measured on tray.urdf
 # as placed below; objects whose outline stays on the flat floor do not roll away while the episode runs.
@@ -56,8 +56,8 @@ class KukaScene:
         Remove the objects and bring the arm back to its start pose, with the solver's caches as after the first
         call, so that an episode does not depend on the ones before it (same seed, same episode, bit for bit).
 
-        :param arm_position: the end effector's start position
-        :param arm_yaw: the gripper's start yaw
+        :param arm_position: the end effector's start position (the same at every call)
+        :param arm_yaw: the gripper's start yaw (the same at every call)
         """
         # Removing in reverse order hands the same body ids back to the next episode's objects.
         for uid in reversed(self.object_uids):
@@ -67,9 +67,9 @@ class KukaScene:
             self.arm.reset(arm_position, arm_yaw)
             self._empty_state = self.client.saveState()
         else:
+            # restoreState brings back the joint positions, velocities and contact information, not the motor targets.
             self.client.restoreState(stateId=self._empty_state)
-        # restoreState brings back positions, velocities and contact information, but not the motor targets.
-        self.arm.reset(arm_position, arm_yaw)
+            self.arm.command(arm_position, arm_yaw, OPEN_FINGER_ANGLE)
 
     def add_objects(self, urdfs: list[str], rng: np.random.Generator, settle_steps: int, settle_time_step: float) -> None:
         """
