@@ -212,6 +212,8 @@ def test_render_options_and_validation():
         with pytest.raises(ValueError):
             KukaGraspEnv(**kwargs)
     env = KukaGraspEnv(action_type="discrete")
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        env.expert_action()
     env.reset(seed=0)
     with pytest.raises(ValueError, match="integer in"):
         env.step(9)

@@ -208,6 +208,8 @@ class KukaGraspEnv(gymnasium.Env):
 
         :return: a float32 array for the continuous action space, an int for the discrete one
         """
+        if not self._scene.object_uids:
+            raise gymnasium.error.ResetNeeded("Call reset() before expert_action(): there are no objects yet")
         if self._expert_plan is None:
             n_objects = self.num_objects
             vertices = [self._scene.object_vertices(i) for i in range(n_objects)]
