@@ -222,3 +222,12 @@ def test_a_new_run_starts_a_new_curriculum():
     callback = JSRLCallback(guide, eval_env=eval_env, horizons=[6, 0], eval_freq=10_000)
     model.learn(10, callback=callback)
     assert callback.curriculum.stage == 0 and model.jsrl_state["curriculum"]["horizons"] == [6, 0]
+
+
+def test_the_training_env_is_refused_as_eval_env():
+    env = make_vec_env(CountingEnv)
+    model = SAC("MlpPolicy", env, buffer_size=100, policy_kwargs={"net_arch": [8]})
+    for eval_env in (env, env.envs[0]):
+        with pytest.raises(ValueError, match="eval_env is the training env"):
+            model.learn(10, callback=JSRLCallback(ConstantGuide(1.0), eval_env=eval_env, horizons=[1]))
+        assert find_jsrl_wrapper(model.env) is None  # a refused set-up leaves the env as it was

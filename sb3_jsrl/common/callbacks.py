@@ -21,7 +21,7 @@ from stable_baselines3.common.vec_env import (
 )
 
 from sb3_jsrl.common.curriculum import Curriculum, check_horizons, check_stage_rule, stage_horizons
-from sb3_jsrl.common.env_stack import insert_jsrl_wrapper, remove_jsrl_wrapper
+from sb3_jsrl.common.env_stack import base_vec_env, insert_jsrl_wrapper, remove_jsrl_wrapper
 from sb3_jsrl.common.evaluation import evaluate_guide
 from sb3_jsrl.common.guides import GuideLike
 from sb3_jsrl.common.jsrl_vec_env import JSRLVecEnvWrapper, find_jsrl_wrapper
@@ -132,6 +132,14 @@ class JSRLCallback(BaseCallback):
         self._inserted_parent: VecEnvWrapper | None = None
         self._inserted = False
         self.train_wrapper = self._setup_training_env()
+        try:
+            self._setup_run()
+        except BaseException:
+            # A refused set-up leaves the user's env as it was.
+            self._remove_training_wrapper()
+            raise
+
+    def _setup_run(self) -> None:
         self.eval_wrapper = self._setup_eval_env()
         saved_state: dict[str, Any] | None = getattr(self.model, "jsrl_state", None)
         resuming = self.model.num_timesteps > 0 and saved_state is not None
@@ -196,6 +204,14 @@ class JSRLCallback(BaseCallback):
             )
             return None
         eval_env = self.eval_env
+        training_base = base_vec_env(self.training_env)
+        if (isinstance(eval_env, VecEnv) and base_vec_env(eval_env) is training_base) or (
+            isinstance(training_base, DummyVecEnv) and any(env is eval_env for env in training_base.envs)
+        ):
+            raise ValueError(
+                "eval_env is the training env: evaluating on it would reset training episodes midway and leave "
+                "impossible transitions in the replay buffer; pass a separate env of the same kind"
+            )
         guide = self.guide
         assert guide is not None
         venv: VecEnv = eval_env if isinstance(eval_env, VecEnv) else DummyVecEnv([lambda: eval_env])  # type: ignore[list-item, return-value]
@@ -327,10 +343,13 @@ class JSRLCallback(BaseCallback):
     def _save_state(self) -> None:
         self.model.jsrl_state = {"strategy": self.strategy, "curriculum": self.curriculum.to_dict()}  # type: ignore[attr-defined]
 
-    def _on_training_end(self) -> None:
-        # rl_zoo3 may call this twice; the wrapper only comes out once.
+    def _remove_training_wrapper(self) -> None:
+        # rl_zoo3 may call on_training_end twice; the wrapper only comes out once.
         if self._inserted:
             assert self.model.env is not None
             self.model.env = remove_jsrl_wrapper(self.model.env, self.train_wrapper, self._inserted_parent)
             self._inserted = False
+
+    def _on_training_end(self) -> None:
+        self._remove_training_wrapper()
         self._save_state()

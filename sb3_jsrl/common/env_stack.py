@@ -42,6 +42,16 @@ def insert_jsrl_wrapper(
     return venv, wrapper, parent
 
 
+def base_vec_env(venv: VecEnv) -> VecEnv:
+    """
+    :param venv: a VecEnv, possibly wrapped
+    :return: the VecEnv beneath all its wrappers
+    """
+    while isinstance(venv, VecEnvWrapper):
+        venv = venv.venv
+    return venv
+
+
 def remove_jsrl_wrapper(top: VecEnv, wrapper: JSRLVecEnvWrapper, parent: VecEnvWrapper | None) -> VecEnv:
     """
     Undo :func:`insert_jsrl_wrapper`.
