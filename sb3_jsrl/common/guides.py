@@ -42,11 +42,16 @@ class EnvMethodGuide:
 GuideLike = PredictingGuide | EnvMethodGuide | Callable[[Any], Any]
 
 
-def _spaces_match(guide_space: spaces.Space, env_space: spaces.Space) -> bool:
-    """Equal spaces, or image spaces that differ only by SB3's channel-first transposition (which ``predict`` undoes)."""
+def spaces_match(guide_space: spaces.Space, env_space: spaces.Space) -> bool:
+    """
+    :param guide_space: a space the guide (or a dataset) was made for
+    :param env_space: the env's space
+    :return: whether they are equal, or image spaces that differ only by SB3's channel-first transposition
+        (which SB3's ``predict`` undoes)
+    """
     if isinstance(guide_space, spaces.Dict) and isinstance(env_space, spaces.Dict):
         return guide_space.spaces.keys() == env_space.spaces.keys() and all(
-            _spaces_match(guide_space[key], env_space[key]) for key in env_space.spaces
+            spaces_match(guide_space[key], env_space[key]) for key in env_space.spaces
         )
     if guide_space == env_space:
         return True
@@ -93,7 +98,7 @@ class GuideAdapter:
         for name in ("observation_space", "action_space"):
             guide_space = getattr(self.guide, name, None)
             env_space = getattr(self.venv, name)
-            if isinstance(guide_space, spaces.Space) and not _spaces_match(guide_space, env_space):
+            if isinstance(guide_space, spaces.Space) and not spaces_match(guide_space, env_space):
                 raise ValueError(f"The guide's {name} {guide_space} does not match the env's {name} {env_space}")
 
     def reset(self, env_indices: np.ndarray | None = None) -> None:

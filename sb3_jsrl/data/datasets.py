@@ -9,7 +9,7 @@ from minari import MinariDataset
 from minari.dataset.minari_storage import is_image_space as minari_encodes_as_image
 from minari.storage.datasets_root_dir import get_dataset_path
 
-from sb3_jsrl.common.guides import _spaces_match
+from sb3_jsrl.common.guides import spaces_match
 
 
 def datasets_root() -> str:
@@ -107,5 +107,5 @@ def check_spaces(dataset: MinariDataset, observation_space: spaces.Space, action
         ("observation_space", dataset.observation_space, observation_space),
         ("action_space", dataset.action_space, action_space),
     ):
-        if not _spaces_match(target_space, data_space):
+        if not spaces_match(target_space, data_space):
             raise ValueError(f"The dataset {dataset.id!r} has {name} {data_space}, but {target} has {target_space}")
