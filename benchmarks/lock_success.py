@@ -2,13 +2,14 @@
 How often DQN opens the combination lock (the paper's Theorem 4.1) alone, with JSRL and with JSRL-Random, over
 seeds: the learner alone is evaluated (deterministic, 20 episodes) at the end of each run.
 
-Run: ``python benchmarks/combination_lock.py [--horizons 8 12] [--seeds 5] [--steps 30000] [--workers 2]``
-Writes a markdown table to stdout and the per-run results to ``benchmarks/.cache/combination_lock.json``.
+Run: ``python benchmarks/lock_success.py [--horizons 8 12] [--seeds 5] [--steps 30000] [--workers 2]``
+Writes a markdown table to stdout and the per-run results to ``benchmarks/.cache/lock_success.json``.
 """
 
 import argparse
 import json
 import statistics
+import sys
 from multiprocessing import Pool
 from pathlib import Path
 
@@ -20,19 +21,13 @@ from stable_baselines3.common.monitor import Monitor
 
 from sb3_jsrl import CombinationLockGuide, JSRLCallback
 
+# The demo's hyperparameters, so the benchmark measures what the README shows.
+sys.path.insert(0, str(Path(__file__).parents[1] / "examples"))
+from combination_lock import DQN_KWARGS
+
 N_ACTIONS = 4
 GUIDE_EPSILON = 0.1
 METHODS = ("DQN", "DQN + JSRL", "DQN + JSRL-Random")
-DQN_KWARGS = {
-    "learning_starts": 500,
-    "train_freq": 4,
-    "target_update_interval": 250,
-    "exploration_fraction": 0.1,
-    "exploration_final_eps": 0.05,
-    "learning_rate": 1e-3,
-    "batch_size": 64,
-    "policy_kwargs": {"net_arch": [64]},
-}
 
 
 def run(method: str, horizon: int, seed: int, steps: int) -> dict:
@@ -58,7 +53,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--steps", type=int, default=30_000)
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--out", type=Path, default=Path(__file__).parent / ".cache" / "combination_lock.json")
+    parser.add_argument("--out", type=Path, default=Path(__file__).parent / ".cache" / "lock_success.json")
     args = parser.parse_args()
 
     jobs = [(m, h, s, args.steps) for h in args.horizons for m in METHODS for s in range(args.seeds)]
