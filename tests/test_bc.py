@@ -3,21 +3,16 @@ import json
 import numpy as np
 import pytest
 import torch as th
+from bc_support import expert_dataset, register_toy_env
 from gymnasium import spaces
 from minari.data_collector import EpisodeBuffer
 from stable_baselines3.common.torch_layers import CombinedExtractor, FlattenExtractor, NatureCNN
 from stable_baselines3.common.vec_env import DummyVecEnv
-from test_bc_support import expert_dataset, isolate, register_toy_env
 
 from sb3_jsrl import JSRLVecEnvWrapper
 from sb3_jsrl.bc import BCGuide, train_bc
 from sb3_jsrl.cli import main
 from sb3_jsrl.data.toy_envs import KnownExpertEnv
-
-
-@pytest.fixture(autouse=True)
-def _isolated(monkeypatch, tmp_path):
-    yield from isolate(monkeypatch, tmp_path)
 
 
 def fresh_observations(action_type: str, observation_type: str, n: int = 300):

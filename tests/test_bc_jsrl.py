@@ -2,10 +2,9 @@
 
 import gymnasium as gym
 import numpy as np
-import pytest
+from bc_support import expert_dataset
 from stable_baselines3 import DQN, SAC
 from stable_baselines3.common.monitor import Monitor
-from test_bc_support import expert_dataset, isolate
 
 from sb3_jsrl import JSRLCallback
 from sb3_jsrl.bc import train_bc
@@ -16,11 +15,6 @@ from sb3_jsrl.data.toy_envs import KnownExpertEnv
 
 LOCK = {"horizon": 6, "n_actions": 3}
 GUIDE_HORIZON = 3
-
-
-@pytest.fixture(autouse=True)
-def _isolated(monkeypatch, tmp_path):
-    yield from isolate(monkeypatch, tmp_path)
 
 
 def test_a_bc_guide_of_combination_lock_demonstrations_jump_starts_dqn():

@@ -1,17 +1,12 @@
 import numpy as np
 import pytest
+from bc_support import expert_dataset
 from sb3_contrib import QRDQN, TQC
 from stable_baselines3 import DDPG, DQN, PPO, SAC, TD3
-from test_bc_support import expert_dataset, isolate
 
 from sb3_jsrl.bc import train_bc
 from sb3_jsrl.bc.warm_start import warm_start_actor
 from sb3_jsrl.data.toy_envs import KnownExpertEnv
-
-
-@pytest.fixture(autouse=True)
-def _isolated(monkeypatch, tmp_path):
-    yield from isolate(monkeypatch, tmp_path)
 
 
 def observations(observation_type: str, n: int = 20):

@@ -5,19 +5,14 @@ import gymnasium as gym
 import minari
 import numpy as np
 import pytest
+from bc_support import expert_dataset, register_toy_env
 from minari.data_collector import EpisodeBuffer
 from stable_baselines3 import SAC
-from test_bc_support import expert_dataset, isolate, register_toy_env
 
 from sb3_jsrl.bc import train_bc
 from sb3_jsrl.cli import main
 from sb3_jsrl.data import collect_dataset, load_dataset
 from sb3_jsrl.data.toy_envs import KnownExpertEnv
-
-
-@pytest.fixture(autouse=True)
-def _isolated(monkeypatch, tmp_path):
-    yield from isolate(monkeypatch, tmp_path)
 
 
 def test_random_episodes_are_stored_whole_with_their_seeds_and_reproducibly():

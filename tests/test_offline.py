@@ -4,21 +4,16 @@ import zipfile
 import numpy as np
 import pytest
 import torch as th
+from bc_support import expert_dataset
 from stable_baselines3 import DQN, SAC
 from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 from stable_baselines3.her import HerReplayBuffer
-from test_bc_support import expert_dataset, isolate
 
 from sb3_jsrl.data.offline import OfflineMixedReplayBuffer, attach_offline_dataset, detach_offline_dataset
 from sb3_jsrl.data.toy_envs import KnownExpertEnv
 
 # Online transitions get this observation, which no dataset observation (in [-1, 1]) can have.
 ONLINE_MARK = 5.0
-
-
-@pytest.fixture(autouse=True)
-def _isolated(monkeypatch, tmp_path):
-    yield from isolate(monkeypatch, tmp_path)
 
 
 def fill_online(model, n: int = 50) -> None:

@@ -2,15 +2,9 @@ import numpy as np
 import pytest
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
-from test_bc_support import isolate
 
 from sb3_jsrl.cli import main
 from sb3_jsrl.data.pointmaze import PointMazeExpert, generate_pointmaze_dataset, make_pointmaze_env, next_cells
-
-
-@pytest.fixture(autouse=True)
-def _isolated(monkeypatch, tmp_path):
-    yield from isolate(monkeypatch, tmp_path)
 
 
 def test_bfs_steps_along_the_shortest_path_around_walls():

@@ -3,10 +3,10 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+from bc_support import expert_dataset
 from stable_baselines3 import DQN, SAC
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper, VecFrameStack, VecNormalize
-from test_bc_support import expert_dataset
 
 from sb3_jsrl import EnvMethodGuide, JSRLVecEnvWrapper
 from sb3_jsrl.bc import BCGuide, train_bc
