@@ -9,6 +9,7 @@ from stable_baselines3 import DQN, SAC
 from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 from stable_baselines3.her import HerReplayBuffer
 
+from sb3_jsrl import JSRLCallback
 from sb3_jsrl.data.offline import OfflineMixedReplayBuffer, attach_offline_dataset, detach_offline_dataset
 from sb3_jsrl.data.toy_envs import KnownExpertEnv
 
@@ -120,3 +121,18 @@ def test_her_buffers_are_refused():
     model = SAC("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer, buffer_size=100, learning_starts=10)
     with pytest.raises(TypeError, match="HerReplayBuffer"):
         attach_offline_dataset(model, "test/any-v0")
+
+
+def test_jsrl_callback_attaches_the_offline_dataset_again_when_training_resumes(tmp_path):
+    dataset = expert_dataset("test/offline-resume-v0", n_episodes=5)
+    env = KnownExpertEnv()
+    model = SAC("MlpPolicy", env, buffer_size=200, learning_starts=20, batch_size=16, policy_kwargs={"net_arch": [8]})
+    guide = lambda obs: np.zeros((len(obs), 2), dtype=np.float32)  # noqa: E731
+    callback_kwargs = {"eval_env": KnownExpertEnv(), "horizons": [2, 0], "offline_dataset": dataset}
+    model.learn(40, callback=JSRLCallback(guide, **callback_kwargs))
+    assert isinstance(model.replay_buffer, OfflineMixedReplayBuffer)
+    model.save(tmp_path / "model.zip")
+    loaded = SAC.load(tmp_path / "model.zip", env=KnownExpertEnv())
+    assert type(loaded.replay_buffer) is ReplayBuffer
+    loaded.learn(40, callback=JSRLCallback(guide, **callback_kwargs), reset_num_timesteps=False)
+    assert isinstance(loaded.replay_buffer, OfflineMixedReplayBuffer)

@@ -142,15 +142,16 @@ class JSRLCallback(BaseCallback):
     def _setup_run(self) -> None:
         self.eval_wrapper = self._setup_eval_env()
         saved_state: dict[str, Any] | None = getattr(self.model, "jsrl_state", None)
-        resuming = self.model.num_timesteps > 0 and saved_state is not None
-        self.curriculum = (
-            Curriculum.from_dict(saved_state["curriculum"]) if saved_state and resuming else self._new_curriculum()
-        )
-        if saved_state and resuming and saved_state["strategy"] != self.strategy:
-            raise ValueError(
-                f"The model was trained with strategy={saved_state['strategy']!r}; "
-                f"continue with the same strategy, or pass reset_num_timesteps=True to start a new curriculum"
-            )
+        resuming = saved_state is not None and self._is_resuming()
+        if saved_state is not None and resuming:
+            if saved_state["strategy"] != self.strategy:
+                raise ValueError(
+                    f"The model was trained with strategy={saved_state['strategy']!r}; "
+                    f"continue with the same strategy, or start a new run (reset_num_timesteps=True) for a new curriculum"
+                )
+            self.curriculum = Curriculum.from_dict(saved_state["curriculum"])
+        else:
+            self.curriculum = self._new_curriculum()
         if resuming and self.horizons is not None and self.horizons != self.curriculum.horizons:
             warnings.warn(
                 f"Resuming the model's curriculum with horizons {self.curriculum.horizons} at stage "
@@ -165,8 +166,15 @@ class JSRLCallback(BaseCallback):
         self._guide_steps = 0
         self._steps = 0
         self._training_returns: list[float] = []
-        if not resuming:
-            self._setup_offline_parts()
+        # The guide's weights go into a fresh learner only; the offline buffer is never saved, so it is always attached.
+        if self.warm_start and not resuming:
+            self._warm_start()
+        if self.offline_dataset is not None:
+            self._attach_offline_dataset()
+
+    def _is_resuming(self) -> bool:
+        """Whether this ``learn`` call continues the saved curriculum: it continues the model's timesteps."""
+        return self.model.num_timesteps > 0
 
     def _setup_training_env(self) -> JSRLVecEnvWrapper:
         model = self.model
@@ -246,21 +254,21 @@ class JSRLCallback(BaseCallback):
             print(f"JSRL: the guide's mean episode length is {max_horizon} steps")
         return max_horizon
 
-    def _setup_offline_parts(self) -> None:
-        model = self.model
-        assert isinstance(model, OffPolicyAlgorithm)
-        if self.warm_start:
-            from sb3_jsrl.bc import BCGuide
-            from sb3_jsrl.bc.warm_start import warm_start_actor
+    def _warm_start(self) -> None:
+        from sb3_jsrl.bc import BCGuide
+        from sb3_jsrl.bc.warm_start import warm_start_actor
 
-            guide = self.train_wrapper.guide.guide
-            if not isinstance(guide, BCGuide):
-                raise TypeError(f"warm_start=True copies the weights of a BCGuide, but the guide is a {type(guide).__name__}")
-            warm_start_actor(model, guide)
-        if self.offline_dataset is not None:
-            from sb3_jsrl.data.offline import attach_offline_dataset
+        guide = self.train_wrapper.guide.guide
+        if not isinstance(guide, BCGuide):
+            raise TypeError(f"warm_start=True copies the weights of a BCGuide, but the guide is a {type(guide).__name__}")
+        assert isinstance(self.model, OffPolicyAlgorithm)
+        warm_start_actor(self.model, guide)
 
-            attach_offline_dataset(model, self.offline_dataset, fraction=self.offline_fraction)
+    def _attach_offline_dataset(self) -> None:
+        from sb3_jsrl.data.offline import attach_offline_dataset
+
+        assert isinstance(self.model, OffPolicyAlgorithm)
+        attach_offline_dataset(self.model, self.offline_dataset, fraction=self.offline_fraction)
 
     # --- the JSRL steps -----------------------------------------------------------------------------------------
 

@@ -15,7 +15,6 @@ from stable_baselines3.common.vec_env import (
 )
 
 from sb3_jsrl.common.callbacks import JSRLCallback
-from sb3_jsrl.common.curriculum import Curriculum
 from sb3_jsrl.common.guides import GuideLike
 from sb3_jsrl.common.jsrl_vec_env import JSRLVecEnvWrapper, find_jsrl_wrapper
 
@@ -111,7 +110,6 @@ class ZooJSRLCallback(JSRLCallback):
             raise ValueError(f"n_eval_envs must be a positive whole number, got {n_eval_envs!r}")
         super().__init__(**kwargs)
         self.n_eval_envs = n_eval_envs
-        self._continued = False
 
     def _init_callback(self) -> None:
         training_env = self.model.get_env()
@@ -122,24 +120,11 @@ class ZooJSRLCallback(JSRLCallback):
                 "ZooJSRLCallback needs a JSRLVecEnvWrapper in the training env: configure it with the zoo's "
                 "vec_env_wrapper key, e.g. `vec_env_wrapper: [{sb3_jsrl.JSRLVecEnvWrapper: {guide: mountain_car}}]`"
             )
-        self._continued = False
         spec = _recreatable_spec(training_env.get_attr("spec", indices=[0])[0])
         base = make_vec_env(lambda: gym.make(spec), n_envs=self.n_eval_envs, seed=self.model.seed)
         self.eval_env = mirror_vec_env(training_env, base, training_wrapper.guide.guide)
         super()._init_callback()
 
-    def _new_curriculum(self) -> Curriculum:
-        saved_state = getattr(self.model, "jsrl_state", None)
-        if saved_state is None:
-            return super()._new_curriculum()
-        if saved_state["strategy"] != self.strategy:
-            raise ValueError(
-                f"The model was trained with strategy={saved_state['strategy']!r}, the yml asks for {self.strategy!r}: "
-                f"continue with the same strategy"
-            )
-        self._continued = True
-        return Curriculum.from_dict(saved_state["curriculum"])
-
-    def _setup_offline_parts(self) -> None:
-        if not self._continued:
-            super()._setup_offline_parts()
+    def _is_resuming(self) -> bool:
+        # The zoo calls learn() with reset_num_timesteps=True even for -i: a saved curriculum marks a continued run.
+        return True
