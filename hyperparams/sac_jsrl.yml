@@ -70,6 +70,8 @@ sb3_jsrl/KukaInstanceGrasp-v0: *kuka
 # PointMaze (D4RL-style, from gymnasium-robotics: add --gym-packages gymnasium_robotics), sparse reward, episodes
 # end at the goal. The guide is a behaviour-cloned policy (a BCGuide file) made from locally generated noisy-expert
 # data, see docs/zoo.md; its relative path resolves against the working directory, like every zoo path.
+# rl_zoo3 2.9.2 does not pass a yml's env_kwargs to its own evaluation env: add --eval-env-kwargs continuing_task:False
+#   jsrl-zoo train --algo sac_jsrl --env PointMaze_UMaze-v3 --gym-packages gymnasium_robotics --eval-env-kwargs continuing_task:False
 PointMaze_UMaze-v3:
   env_kwargs:
     continuing_task: False
