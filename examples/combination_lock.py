@@ -36,7 +36,7 @@ def make_model(seed: int) -> DQN:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--steps", type=int, default=20_000, help="training steps for each of the two learners")
+    parser.add_argument("--steps", type=int, default=30_000, help="training steps for each of the two learners")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
 

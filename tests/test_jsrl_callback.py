@@ -46,13 +46,16 @@ def test_evaluation_never_steps_or_resets_the_training_env():
     train_env = DummyVecEnv([lambda: Monitor(StepCountingEnv(episode_length=5))])
     eval_env = Monitor(StepCountingEnv(episode_length=5))
     model = SAC("MlpPolicy", train_env, learning_starts=10, buffer_size=500, policy_kwargs={"net_arch": [8]})
-    callback = JSRLCallback(ConstantGuide(1.0), eval_env=eval_env, horizons=[3, 0], eval_freq=20, n_eval_episodes=2)
+    callback = JSRLCallback(
+        ConstantGuide(1.0), eval_env=eval_env, horizons=[3, 0], eval_freq=20, n_eval_episodes=2, n_horizon_episodes=3
+    )
     model.learn(100, callback=callback)
     inner = train_env.envs[0].unwrapped
     assert inner.n_steps == 100
     # learn()'s reset, the callback's restart, then one reset per finished episode.
     assert inner.n_resets == 2 + 100 // 5
-    assert eval_env.unwrapped.n_steps == 5 * 2 * 5
+    # The guide alone for 3 episodes, then 5 evaluations of 2 episodes, all on the eval env.
+    assert eval_env.unwrapped.n_steps == 5 * 3 + 5 * 2 * 5
     assert len(model.jsrl_state["curriculum"]["evaluations"]) == 5
 
 

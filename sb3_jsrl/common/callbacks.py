@@ -1,5 +1,6 @@
 """JSRLCallback: jump-start training of any SB3 off-policy algorithm with one added line."""
 
+import math
 import warnings
 from collections.abc import Sequence
 from typing import Any, Literal
@@ -232,27 +233,37 @@ class JSRLCallback(BaseCallback):
         return wrapper
 
     def _new_curriculum(self) -> Curriculum:
+        """
+        Horizons as given, or from H1 = the guide's mean episode length (paper, Section 5). The guide's own mean
+        return is where the best moving average starts: the first stage is mastered only when the pair does about as
+        well as the guide alone, not merely as well as an untrained learner did at its first evaluations.
+        """
+        if self.eval_wrapper is None:
+            if self.horizons is None and self.max_horizon is None:
+                raise ValueError("JSRLCallback needs horizon=..., horizons=... or an eval_env to measure the guide's episodes")
+            guide_return, guide_length = -math.inf, math.nan
+        else:
+            returns, lengths = evaluate_guide(
+                self.eval_wrapper.guide,
+                self.eval_wrapper.venv,
+                n_eval_episodes=self.n_horizon_episodes,
+                return_episode_rewards=True,
+            )
+            guide_return, guide_length = float(np.mean(returns)), float(np.mean(lengths))
+            if self.verbose >= 1:
+                print(f"JSRL: the guide alone returns {guide_return:.3f} in {guide_length:.1f} steps on average")
         if self.horizons is not None:
             horizons = self.horizons
         else:
-            max_horizon = self.max_horizon if self.max_horizon is not None else self._estimate_guide_horizon()
+            max_horizon = self.max_horizon if self.max_horizon is not None else max(1, round(guide_length))
             horizons = stage_horizons(max_horizon, self.n_stages)
-        return Curriculum(horizons, window=self.window, tolerance=self.tolerance, threshold=self.threshold)
-
-    def _estimate_guide_horizon(self) -> int:
-        """H1 = the guide's mean episode length (paper, Section 5), measured on the evaluation env."""
-        if self.eval_wrapper is None:
-            raise ValueError("JSRLCallback needs horizon=..., horizons=... or an eval_env to measure the guide's episodes")
-        _, lengths = evaluate_guide(
-            self.eval_wrapper.guide,
-            self.eval_wrapper.venv,
-            n_eval_episodes=self.n_horizon_episodes,
-            return_episode_rewards=True,
+        return Curriculum(
+            horizons,
+            window=self.window,
+            tolerance=self.tolerance,
+            threshold=self.threshold,
+            best_moving_average=guide_return,
         )
-        max_horizon = max(1, round(float(np.mean(lengths))))
-        if self.verbose >= 1:
-            print(f"JSRL: the guide's mean episode length is {max_horizon} steps")
-        return max_horizon
 
     def _warm_start(self) -> None:
         from sb3_jsrl.bc import BCGuide

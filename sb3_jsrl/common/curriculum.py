@@ -61,6 +61,8 @@ class Curriculum:
     combined policy's evaluations at that stage comes within ``tolerance`` of the best moving average seen so far,
     across all stages (the guide did more of the work earlier, so the learner must match what the pair already
     achieved), or, when ``threshold`` is given, when that moving average reaches ``threshold`` instead.
+    ``best_moving_average`` may start from the guide's own mean return, so that the first stage, too, must be done
+    about as well as the guide does it.
 
     The moving average covers the last ``window`` evaluations of the current stage only, and a stage is judged once
     it has that many: an earlier stage's good returns can never carry the learner past a stage it has not mastered,
