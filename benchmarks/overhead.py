@@ -5,7 +5,7 @@ every step), side by side in one process, for SAC and DQN. Runs are interleaved 
 The guide is an untrained model of the same algorithm, so h = H includes a real network forward pass per step; that
 inference is timed on its own and reported separately, as is the h = H ratio without it.
 
-Run: ``python benchmarks/overhead.py [--steps 5000] [--repeats 3]``
+Run: ``python benchmarks/overhead.py [--steps 5000] [--repeats 3] [--algorithms SAC DQN]``
 """
 
 import argparse
@@ -33,7 +33,10 @@ def steps_per_second(algo: type[BaseAlgorithm], env_id: str, kwargs: dict, steps
     callback = None
     if horizon is not None:
         guide = algo("MlpPolicy", make_vec_env(env_id), seed=1)
-        callback = JSRLCallback(guide, eval_env=make_vec_env(env_id), horizons=[horizon], eval_freq=10 * steps)
+        # One guide episode at set-up (its return seeds the stage rule): the set-up is not what is measured here.
+        callback = JSRLCallback(
+            guide, eval_env=make_vec_env(env_id), horizons=[horizon], eval_freq=10 * steps, n_horizon_episodes=1
+        )
     start = time.perf_counter()
     model.learn(steps, callback=callback)
     return steps / (time.perf_counter() - start)
@@ -57,12 +60,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=5000, help="environment steps per run (the first 1000 are warm-up)")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--algorithms", nargs="+", choices=list(CASES), default=list(CASES))
     args = parser.parse_args()
     th.set_num_threads(1)
 
     print("| algorithm | plain steps/s | h = 0 | ratio | h = H | ratio | guide inference | h = H ratio without it |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
-    for name, (algo, env_id, kwargs) in CASES.items():
+    for name in args.algorithms:
+        algo, env_id, kwargs = CASES[name]
         results: dict[str, list[float]] = {"plain": [], "h0": [], "hH": []}
         for _ in range(args.repeats):
             # Interleaved, so a slow spell of the machine hits all three alike.

@@ -92,6 +92,8 @@ class GuideAdapter:
         self.action_space = venv.action_space
         self._state: tuple[np.ndarray, ...] | None = None
         self._episode_start = np.ones(venv.num_envs, dtype=bool)
+        # Decided once: isinstance on a runtime-checkable Protocol is slow enough to show on every guide step.
+        self._predicts = isinstance(guide, PredictingGuide) and not isinstance(guide, EnvMethodGuide)
         self._check_spaces()
 
     def _check_spaces(self) -> None:
@@ -115,12 +117,12 @@ class GuideAdapter:
         """
         if isinstance(self.guide, EnvMethodGuide):
             raw_actions: Any = self.venv.env_method(self.guide.method_name)
-        elif isinstance(self.guide, PredictingGuide):
-            raw_actions, self._state = self.guide.predict(
+        elif self._predicts:
+            raw_actions, self._state = self.guide.predict(  # type: ignore[union-attr]
                 observations, state=self._state, episode_start=self._episode_start.copy(), deterministic=self.deterministic
             )
         else:
-            raw_actions = self.guide(observations)
+            raw_actions = self.guide(observations)  # type: ignore[operator]
         self._episode_start[:] = False
         return self._validate(raw_actions)
 

@@ -106,13 +106,13 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
         assert self._executed_actions is not None
-        for i, info in enumerate(infos):
-            info["guide_acted"] = bool(self.guide_acting[i])
-            info["executed_action"] = self._executed_actions[i]
+        # Plain Python per sub-env: numpy scalar indexing costs more than the bookkeeping it serves.
+        for info, guide_acted, action in zip(infos, self.guide_acting.tolist(), self._executed_actions, strict=True):
+            info["guide_acted"] = guide_acted
+            info["executed_action"] = action
         self.episode_steps += 1
-        done_indices = np.flatnonzero(dones)
-        if len(done_indices) > 0:
-            self._start_episodes(done_indices)
+        if dones.any():
+            self._start_episodes(np.flatnonzero(dones))
         # With auto-reset, ``obs`` of a finished sub-env is already the first observation of its next episode.
         self._last_obs = obs
         return obs, rewards, dones, infos
