@@ -36,8 +36,7 @@ MountainCarContinuous-v0:
         tolerance: 0.05
         verbose: 1
 
-# Grasping from 48x48 camera images (JSRL paper, Section 6.2), the privileged scripted expert as guide (about 85%
-# success in about 7 steps). H1 is measured from 20 expert episodes; evaluation every 1000 steps with a window of
+# Grasping from 48x48 camera images (JSRL paper, Section 6.2), the privileged scripted expert as guide (95% success in about 6 steps over 100 seeded episodes, docs/kuka.md). H1 is measured from 20 expert episodes; evaluation every 1000 steps with a window of
 # 3, as the paper's grasping runs.
 sb3_jsrl/KukaGrasp-v0: &kuka
   n_timesteps: !!float 20000
