@@ -37,7 +37,8 @@ class CombinationLock(gym.Env[np.ndarray, np.int64]):
     :param render_mode: ``"rgb_array"`` renders the positions as a strip of cells, the current one lit (red if dead)
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012 (gymnasium declares it as an instance attribute)
+    # Not a ClassVar: gymnasium declares metadata as an instance attribute.
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012
 
     def __init__(
         self, horizon: int = 12, n_actions: int = 4, combination_seed: int = 0, render_mode: str | None = None
