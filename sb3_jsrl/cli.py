@@ -70,7 +70,7 @@ def _add_bc(subparsers: Any) -> None:
     parser.add_argument("--learning-rate", type=float, default=1e-3)
     parser.add_argument("--validation-fraction", type=float, default=0.1)
     parser.add_argument("--patience", type=int, default=20, help="early stopping patience in epochs")
-    parser.add_argument("--eval-env", help="gymnasium env id to evaluate the guide in")
+    parser.add_argument("--eval-env", help="gymnasium env id to evaluate the guide in (module:Id imports the module first)")
     parser.add_argument("--eval-env-kwargs", type=_json_object, default={}, help="JSON object of gymnasium.make kwargs")
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")

@@ -194,7 +194,7 @@ def test_unbounded_box_actions_are_refused():
 def test_cli_bc_prints_the_validation_loss_and_the_guides_return_and_success(tmp_path, capsys):
     expert_dataset("test/cli-v0", "discrete", n_episodes=20)
     env_id = register_toy_env()
-    out = tmp_path / "guide.pt"
+    out = tmp_path / "guides" / "guide.pt"  # a folder that does not exist yet
     arguments = ["bc", "--dataset", "test/cli-v0", "--episodes", "15", "--out", str(out), "--net-arch", "32", "32"]
     arguments += ["--eval-env", env_id, "--eval-env-kwargs", '{"action_type": "discrete"}', "--eval-episodes", "5"]
     assert main([*arguments, "--no-progress"]) == 0

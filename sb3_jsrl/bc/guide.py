@@ -137,7 +137,8 @@ class BCGuide:
     def save(self, path: str | os.PathLike) -> None:
         """
         Write the guide as one torch file holding only tensors and a JSON string, so it loads with
-        ``torch.load(path, weights_only=True)`` and cannot run code. The file is replaced atomically.
+        ``torch.load(path, weights_only=True)`` and cannot run code. The file is replaced atomically; missing parent
+        folders are created, as SB3's ``save`` does.
 
         :param path: where to write (conventionally ``guide.pt``)
         """
@@ -146,6 +147,7 @@ class BCGuide:
             "state_dict": {name: tensor.detach().cpu() for name, tensor in self.network.state_dict().items()},
         }
         directory = os.path.dirname(os.path.abspath(path))
+        os.makedirs(directory, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=directory, suffix=".tmp", delete=False) as handle:
             temporary = handle.name
         try:
