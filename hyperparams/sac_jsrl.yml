@@ -39,6 +39,9 @@ MountainCarContinuous-v0:
 
 # Grasping from 48x48 camera images (JSRL paper, Section 6.2), the privileged scripted expert as guide (95% success in about 6 steps over 100 seeded episodes, docs/kuka.md). H1 is measured from 20 expert episodes; evaluation every 1000 steps with a window of
 # 3, as the paper's grasping runs.
+# ent_coef starts at 0.01 (then tuned): episodes end at the grasp, and SAC's entropy bonus, about alpha * 3.5 per
+# step at first, makes not grasping pay more than the grasp's reward of 1 while alpha is large (with the default
+# 'auto', alpha 1.0, the learner learned to avoid grasping for the first 7k steps).
 sb3_jsrl/KukaGrasp-v0: &kuka
   n_timesteps: !!float 20000
   policy: 'CnnPolicy'
@@ -46,6 +49,7 @@ sb3_jsrl/KukaGrasp-v0: &kuka
   batch_size: 128
   learning_rate: !!float 3e-4
   learning_starts: 200
+  ent_coef: 'auto_0.01'
   gamma: 0.9
   tau: 0.01
   train_freq: 1
@@ -80,6 +84,7 @@ PointMaze_UMaze-v3:
   batch_size: 256
   learning_rate: !!float 3e-4
   learning_starts: 1000
+  ent_coef: 'auto_0.01'
   gamma: 0.99
   policy_kwargs: "dict(net_arch=[256, 256])"
   vec_env_wrapper:
