@@ -2,7 +2,8 @@
 Train zoo entries with and without JSRL and summarise the zoo's own evaluations (the learner alone, horizon 0).
 
     python benchmarks/zoo_train.py --algo sac_jsrl --env MountainCarContinuous-v0 --seeds 1 2 --baseline
-    python benchmarks/zoo_train.py --summary-only --algo sac_jsrl --env MountainCarContinuous-v0 --baseline
+    python benchmarks/zoo_train.py --summary-only --algo sac_jsrl --env MountainCarContinuous-v0 --baseline \
+        --plot docs/images/zoo_mountaincar.png
 
 Each run is ``jsrl-zoo train --algo <algo> --env <env> --seed <s>`` with the packaged yml; the baseline is the
 base algorithm with the very same yml minus the JSRL keys (``-params vec_env_wrapper:None callback:None``), so
@@ -41,6 +42,25 @@ def train(algo: str, env_id: str, seed: int, log_folder: str, baseline: bool, ex
     subprocess.run([*command, *extra], check=True, stdout=subprocess.DEVNULL)
 
 
+def learning_curves(algo: str, env_id: str, log_folder: str) -> list[tuple[int, np.ndarray, np.ndarray]]:
+    """
+    :param algo: the zoo algorithm folder name (``sac_jsrl``, ``sac``, ...)
+    :param env_id: the env id
+    :param log_folder: the zoo's ``-f``
+    :return: per run with an ``evaluations.npz``: its seed, the evaluation steps and the mean return at each
+    """
+    curves = []
+    for run_dir in sorted(Path(log_folder, algo).glob(f"{EnvironmentName(env_id)}_*")):
+        evaluations = run_dir / "evaluations.npz"
+        if not evaluations.is_file():
+            continue
+        with np.load(evaluations) as data:
+            timesteps, means = data["timesteps"], data["results"].mean(axis=1)
+        args = yaml.load((run_dir / EnvironmentName(env_id) / "args.yml").read_text(), Loader=yaml.UnsafeLoader)
+        curves.append((int(args["seed"]), timesteps, means))
+    return curves
+
+
 def summarise(algo: str, env_id: str, log_folder: str, threshold: float | None) -> list[dict[str, float]]:
     """
     :param algo: the zoo algorithm folder name (``sac_jsrl``, ``sac``, ...)
@@ -50,17 +70,11 @@ def summarise(algo: str, env_id: str, log_folder: str, threshold: float | None) 
     :return: one row per run: seed, last and best mean return of the zoo's evaluations, first step >= threshold
     """
     rows = []
-    for run_dir in sorted(Path(log_folder, algo).glob(f"{EnvironmentName(env_id)}_*")):
-        evaluations = run_dir / "evaluations.npz"
-        if not evaluations.is_file():
-            continue
-        with np.load(evaluations) as data:
-            timesteps, means = data["timesteps"], data["results"].mean(axis=1)
-        args = yaml.load((run_dir / EnvironmentName(env_id) / "args.yml").read_text(), Loader=yaml.UnsafeLoader)
+    for seed, timesteps, means in learning_curves(algo, env_id, log_folder):
         reached = np.flatnonzero(means >= threshold) if threshold is not None else np.array([])
         rows.append(
             {
-                "seed": args["seed"],
+                "seed": seed,
                 "steps": int(timesteps[-1]),
                 "last": float(means[-1]),
                 "best": float(means.max()),
@@ -68,6 +82,34 @@ def summarise(algo: str, env_id: str, log_folder: str, threshold: float | None) 
             }
         )
     return rows
+
+
+def plot(algos: list[str], env_id: str, log_folder: str, path: Path) -> None:
+    """
+    Draw the zoo's evaluations (the learner alone) of every run, one line each, into a PNG.
+
+    :param algos: the zoo algorithm folder names to draw
+    :param env_id: the env id
+    :param log_folder: the zoo's ``-f``
+    :param path: where to write the PNG
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(6, 3.5), dpi=100)
+    for algo in algos:
+        for seed, timesteps, means in learning_curves(algo, env_id, log_folder):
+            axes.plot(timesteps, means, marker=".", label=f"{algo} seed {seed}")
+    axes.set(xlabel="environment steps", ylabel="mean return, learner alone", title=env_id)
+    axes.grid(alpha=0.3)
+    axes.legend()
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path)
+    plt.close(figure)
+    print(f"wrote {path}")
 
 
 def main() -> None:
@@ -79,18 +121,22 @@ def main() -> None:
     parser.add_argument("--summary-only", action="store_true", help="only summarise the runs already in the log folder")
     parser.add_argument("--threshold", type=float, default=None, help="report when the learner first reaches this")
     parser.add_argument("-f", "--log-folder", default="logs")
+    parser.add_argument("--plot", type=Path, help="also draw the learning curves into this PNG")
     args, extra = parser.parse_known_args()
     if not args.summary_only:
         for seed in args.seeds:
             train(args.algo, args.env, seed, args.log_folder, baseline=False, extra=extra)
             if args.baseline:
                 train(args.algo, args.env, seed, args.log_folder, baseline=True, extra=extra)
-    for algo in [args.algo, JSRL_ALGOS[args.algo]] if args.baseline else [args.algo]:
+    algos = [args.algo, JSRL_ALGOS[args.algo]] if args.baseline else [args.algo]
+    for algo in algos:
         for row in summarise(algo, args.env, args.log_folder, args.threshold):
             print(
                 f"{algo:>10} seed {row['seed']}: {row['steps']} steps, learner alone last {row['last']:.2f}, "
                 f"best {row['best']:.2f}, first >= threshold at {row['first_step_at_threshold']:.0f}"
             )
+    if args.plot is not None:
+        plot(algos, args.env, args.log_folder, args.plot)
 
 
 if __name__ == "__main__":
