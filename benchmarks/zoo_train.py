@@ -99,9 +99,11 @@ def plot(algos: list[str], env_id: str, log_folder: str, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     figure, axes = plt.subplots(figsize=(6, 3.5), dpi=100)
-    for algo in algos:
-        for seed, timesteps, means in learning_curves(algo, env_id, log_folder):
-            axes.plot(timesteps, means, marker=".", label=f"{algo} seed {seed}")
+    markers = "oxs^dv"  # one per seed, hollow, so runs that coincide stay visible
+    for colour, algo in enumerate(algos):
+        for index, (seed, timesteps, means) in enumerate(learning_curves(algo, env_id, log_folder)):
+            style = {"color": f"C{colour}", "marker": markers[index % len(markers)], "fillstyle": "none"}
+            axes.plot(timesteps, means, **style, label=f"{algo} seed {seed}")
     axes.set(xlabel="environment steps", ylabel="mean return, learner alone", title=env_id)
     axes.grid(alpha=0.3)
     axes.legend()
