@@ -1,0 +1,62 @@
+"""
+What a JSRL learner has learned so far: the combined policy (guide for h steps, then the deterministic learner) at
+each horizon, for a trained model and for an untrained model of the same algorithm, on the same seeded episodes.
+
+JSRL teaches the end of the task first: a learner that cannot yet act alone should already finish from shorter
+horizons than an untrained one does. The zoo's own evaluation (the learner alone, h = 0) does not show that.
+
+    python benchmarks/learner_by_horizon.py --algo sac --env sb3_jsrl/KukaGrasp-v0 --guide kuka_expert \\
+        --model logs/sac_jsrl/sb3_jsrl-KukaGrasp-v0_1/sb3_jsrl-KukaGrasp-v0.zip --horizons 5 4 2 0 --episodes 50
+"""
+
+import argparse
+
+import numpy as np
+import torch
+from rl_zoo3 import ALGOS
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+import sb3_jsrl  # noqa: F401  (registers the env ids)
+from sb3_jsrl.common.evaluation import evaluate_combined_policy
+from sb3_jsrl.common.guide_registry import load_guide
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", required=True, help="the model's algorithm, as rl_zoo3 names it (sac, tqc, dqn, ...)")
+    parser.add_argument("--model", required=True, help="the trained model's .zip")
+    parser.add_argument("--env", required=True, help="gymnasium env id (module:Id imports the module first)")
+    parser.add_argument("--guide", required=True, help="a guide spec string, as in the zoo's yml (docs/zoo.md)")
+    parser.add_argument("--horizons", type=int, nargs="+", required=True)
+    parser.add_argument("--episodes", type=int, default=50)
+    parser.add_argument("--seed", type=int, default=123, help="seed of the evaluation episodes")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+
+    # SB3's own wrapping (Monitor, VecTransposeImage for images), so the models see what they saw in training.
+    env = BaseAlgorithm._wrap_env(make_vec_env(args.env, n_envs=1), verbose=0)
+    guide = load_guide(args.guide, venv=env)
+    algorithm = ALGOS[args.algo]
+    if not issubclass(algorithm, OffPolicyAlgorithm):
+        parser.error(f"--algo {args.algo} is not an off-policy algorithm, which JSRL needs")
+    trained = algorithm.load(args.model, buffer_size=1)
+    untrained = algorithm(
+        type(trained.policy), env, trained.learning_rate, policy_kwargs=trained.policy_kwargs, buffer_size=1, seed=1
+    )
+    models = {"trained": trained, "untrained (same architecture)": untrained}
+    print(f"| horizon | {' | '.join(models)} |\n| --- |{' --- |' * len(models)}")
+    for horizon in args.horizons:
+        means = []
+        for model in models.values():
+            env.seed(args.seed)
+            returns, _ = evaluate_combined_policy(
+                model, env, guide, horizon, n_eval_episodes=args.episodes, return_episode_rewards=True
+            )
+            means.append(f"{np.mean(returns):.2f}")
+        print(f"| {horizon} | {' | '.join(means)} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
