@@ -13,7 +13,6 @@ import argparse
 
 import numpy as np
 import torch
-from rl_zoo3 import ALGOS
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
@@ -25,7 +24,7 @@ from sb3_jsrl.common.guide_registry import load_guide
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--algo", required=True, help="the model's algorithm, as rl_zoo3 names it (sac, tqc, dqn, ...)")
+    parser.add_argument("--algo", required=True, help="the model's algorithm class, in any case (sac, TQC, dqn, ...)")
     parser.add_argument("--model", required=True, help="the trained model's .zip")
     parser.add_argument("--env", required=True, help="gymnasium env id (module:Id imports the module first)")
     parser.add_argument("--guide", required=True, help="a guide spec string, as in the zoo's yml (docs/zoo.md)")
@@ -38,11 +37,11 @@ def main() -> None:
     # SB3's own wrapping (Monitor, VecTransposeImage for images), so the models see what they saw in training.
     env = BaseAlgorithm._wrap_env(make_vec_env(args.env, n_envs=1), verbose=0)
     guide = load_guide(args.guide, venv=env)
-    algorithm = ALGOS[args.algo]
-    if not issubclass(algorithm, OffPolicyAlgorithm):
+    # Loaded as the zoo loads a model guide: without its replay buffer (HER included), which evaluation never needs.
+    trained = load_guide(f"{args.algo}:{args.model}")
+    if not isinstance(trained, OffPolicyAlgorithm):
         parser.error(f"--algo {args.algo} is not an off-policy algorithm, which JSRL needs")
-    trained = algorithm.load(args.model, buffer_size=1)
-    untrained = algorithm(
+    untrained = type(trained)(
         type(trained.policy), env, trained.learning_rate, policy_kwargs=trained.policy_kwargs, buffer_size=1, seed=1
     )
     models = {"trained": trained, "untrained (same architecture)": untrained}
