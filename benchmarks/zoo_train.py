@@ -3,7 +3,7 @@ Train zoo entries with and without JSRL and summarise the zoo's own evaluations 
 
     python benchmarks/zoo_train.py --algo sac_jsrl --env MountainCarContinuous-v0 --seeds 1 2 --baseline
     python benchmarks/zoo_train.py --summary-only --algo sac_jsrl --env MountainCarContinuous-v0 --baseline \
-        --plot docs/images/zoo_mountaincar.png
+        --plot docs/images/zoo_mountaincar_sac.png
 
 Each run is ``jsrl-zoo train --algo <algo> --env <env> --seed <s>`` with the packaged yml; the baseline is the
 base algorithm with the very same yml minus the JSRL keys (``-params vec_env_wrapper:None callback:None``), so
