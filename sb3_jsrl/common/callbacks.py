@@ -330,6 +330,14 @@ class JSRLCallback(BaseCallback):
         """Guide steps of the whole run, earlier ``learn`` calls of a resumed run included."""
         return self._guide_steps_before + self.train_wrapper.guide_steps - self._wrapper_guide_steps_at_start
 
+    @property
+    def env_steps(self) -> int:
+        """
+        Environment steps of the run so far, the guide's included: ``num_timesteps`` counts only the steps the learner
+        saw, which with a hidden roll-in leaves the guide's out.
+        """
+        return self.model.num_timesteps + (self._total_guide_steps() if self.roll_in == "hidden" else 0)
+
     def _save_state(self) -> None:
         self.model.jsrl_state = {  # type: ignore[attr-defined]
             "strategy": self.strategy,
@@ -356,8 +364,7 @@ class JSRLCallback(BaseCallback):
         self.logger.record("jsrl/stage", self.curriculum.stage)
         guide_steps = self._total_guide_steps()
         self.logger.record("jsrl/guide_steps", guide_steps)
-        # num_timesteps counts the steps the learner saw: with a hidden roll-in, the guide's are not among them.
-        self.logger.record("jsrl/env_steps", self.num_timesteps + (guide_steps if self.roll_in == "hidden" else 0))
+        self.logger.record("jsrl/env_steps", self.env_steps)
         if self.roll_in == "hidden":
             window_guide_steps = guide_steps - self._window_guide_steps_start
             if self._steps + window_guide_steps > 0:

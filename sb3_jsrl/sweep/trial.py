@@ -20,6 +20,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
+from sb3_jsrl.common.callbacks import JSRLCallback
 from sb3_jsrl.common.evaluation import evaluate_with_success
 from sb3_jsrl.sweep.storage import (
     HEARTBEAT_SECONDS,
@@ -75,32 +76,43 @@ def evaluate_learner(model: BaseAlgorithm, env: VecEnv, n_episodes: int) -> tupl
 
 class LearnerEvaluation(BaseCallback):
     """
-    Evaluate the learner alone every ``freq`` environment steps and keep the curve.
+    Evaluate the learner alone every ``freq`` environment steps, keep the curve, and stop training at the budget.
 
     :param eval_env: the evaluation env, separate from the training env
-    :param freq: environment steps between evaluations (``model.num_timesteps``, so guide steps count)
+    :param freq: environment steps between evaluations
     :param n_episodes: episodes per evaluation
+    :param budget: environment steps of the trial
+    :param jsrl: the run's JSRL callback, whose count of environment steps includes a hidden roll-in's guide steps
+        (``num_timesteps`` does not); ``None`` for a run without JSRL
     """
 
-    def __init__(self, eval_env: VecEnv, freq: int, n_episodes: int) -> None:
+    def __init__(self, eval_env: VecEnv, freq: int, n_episodes: int, budget: int, jsrl: JSRLCallback | None = None) -> None:
         super().__init__()
         self.eval_env = eval_env
         self.freq = freq
         self.n_episodes = n_episodes
+        self.budget = budget
+        self.jsrl = jsrl
         self.curve: Curve = []
         self._next = freq
 
+    @property
+    def env_steps(self) -> int:
+        """:return: environment steps so far, guide steps included"""
+        return self.model.num_timesteps if self.jsrl is None else self.jsrl.env_steps
+
     def evaluate(self) -> None:
-        """Add one point, at the model's current timestep."""
+        """Add one point, at the current environment step."""
         mean_return, success_rate = evaluate_learner(self.model, self.eval_env, self.n_episodes)
-        self.curve.append([int(self.model.num_timesteps), mean_return, success_rate])
+        self.curve.append([self.env_steps, mean_return, success_rate])
 
     def _on_step(self) -> bool:
-        if self.num_timesteps >= self._next:
+        env_steps = self.env_steps
+        if env_steps >= self._next:
             self.evaluate()
-            while self._next <= self.num_timesteps:
+            while self._next <= env_steps:
                 self._next += self.freq
-        return True
+        return env_steps < self.budget
 
 
 def _single_env(config: dict[str, Any], seed: int) -> VecEnv:
@@ -117,19 +129,17 @@ def train(config: dict[str, Any], directory: Path) -> Curve:
     :param directory: the trial folder
     :return: the evaluation curve, ``[[timestep, mean_return, success_rate_or_null], ...]``
     """
-    from sb3_jsrl.common import JSRLCallback
-
     seed = config["seed"]
     # Offset seeds keep the three envs' episodes distinct from one another.
     env = make_vec_env(config["env"], n_envs=config["n_envs"], seed=seed, env_kwargs=config["env_kwargs"])
-    evaluation = LearnerEvaluation(_single_env(config, seed + 10_000), config["eval"]["freq"], config["eval"]["episodes"])
-    callbacks: list[BaseCallback] = []
-    if config["jsrl"] is not None:
-        callbacks.append(JSRLCallback(eval_env=_single_env(config, seed + 20_000), **config["jsrl"]))
-    callbacks.append(evaluation)
+    jsrl = None if config["jsrl"] is None else JSRLCallback(eval_env=_single_env(config, seed + 20_000), **config["jsrl"])
+    evaluation = LearnerEvaluation(
+        _single_env(config, seed + 10_000), config["eval"]["freq"], config["eval"]["episodes"], config["budget"], jsrl
+    )
+    callbacks: list[BaseCallback] = [evaluation] if jsrl is None else [jsrl, evaluation]
     model = algorithm_class(config["algo"])(config["policy"], env, seed=seed, **config["hyperparams"])
     model.learn(config["budget"], callback=CallbackList(callbacks))
-    if not evaluation.curve or evaluation.curve[-1][0] != model.num_timesteps:
+    if not evaluation.curve or evaluation.curve[-1][0] != evaluation.env_steps:
         evaluation.evaluate()
     temporary = directory / ".model.tmp.zip"
     model.save(temporary)
