@@ -75,6 +75,8 @@ def test_a_task_supplies_the_guide_and_the_method_overrides_it():
         (lambda s: s["methods"]["jsrl"].update(base="jsrl"), "base must name a method without jsrl"),
         (lambda s: s.update(resources={"cpu": 0}), "resources.cpu"),
         (lambda s: s.update(trial_kind="sleep"), "trial_kind"),
+        (lambda s: s["eval"].update(stop_at_success=1.5), "stop_at_success"),
+        (lambda s: s["methods"]["dqn"].update(algo="qrdqn", policy="ZeroQHeadMlpPolicy"), "not one for qrdqn"),
     ],
 )
 def test_bad_specs_are_refused_with_the_reason(change, message):

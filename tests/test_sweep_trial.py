@@ -4,7 +4,9 @@ import os
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
+import torch as th
 import yaml
 
 from sb3_jsrl.cli import main
@@ -68,6 +70,33 @@ def test_an_on_policy_trial_counts_the_hidden_roll_in_in_its_budget_and_curve(tm
     steps = [point[0] for point in curve]
     assert steps[:3] == sorted(steps[:3]) and 100 <= steps[0] < 104
     assert 400 <= steps[-1] < 404
+
+
+def test_a_trial_stops_once_the_learner_reaches_the_success_rate(tmp_path: Path):
+    # A one-step lock: DQN learns its immediate reward within a few hundred steps, far inside the budget.
+    spec = tiny_spec(
+        budget=3000,
+        eval={"freq": 100, "episodes": 2, "stop_at_success": 1.0},
+        tasks={"lock1": {"env": "sb3_jsrl/CombinationLock-v0", "env_kwargs": {"horizon": 1}}},
+        methods={"dqn": {"algo": "dqn", "hyperparams": {**TINY, "train_freq": 1, "exploration_fraction": 0.01}}},
+    )
+    assert (
+        execute_trial(spec.trial_config("lock1", "dqn", 0), str(tmp_path), "the command", owner="me")["status"] == "finished"
+    )
+    curve = json.loads((trial_dir(tmp_path, "lock1", "dqn", 0) / "result.json").read_text())["curve"]
+    assert curve[-1][2] == 1.0 and curve[-1][0] < 3000
+    assert all(point[2] < 1.0 for point in curve[:-1])
+
+
+def test_the_zero_q_head_policy_starts_every_q_value_at_zero():
+    from stable_baselines3 import DQN
+
+    from sb3_jsrl.sweep.policies import SWEEP_POLICIES
+
+    model = DQN(SWEEP_POLICIES["ZeroQHeadMlpPolicy"][1], "sb3_jsrl/CombinationLock-v0", policy_kwargs={"net_arch": [8]})
+    observations = th.as_tensor(np.eye(model.observation_space.shape[0], dtype=np.float32))
+    for network in (model.q_net, model.q_net_target):
+        assert th.count_nonzero(network(observations)) == 0
 
 
 def test_the_trial_command_reproduces_the_curve(tmp_path: Path):

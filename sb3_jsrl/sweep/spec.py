@@ -8,6 +8,8 @@ import math
 from pathlib import Path
 from typing import Any
 
+from sb3_jsrl.sweep.policies import SWEEP_POLICIES
+
 TRIAL_KINDS = ("sb3", "busy")
 _TOP_KEYS = {"name", "budget", "eval", "seeds", "tasks", "methods", "resources", "trial_kind", "busy_seconds"}
 _TASK_KEYS = {"env", "env_kwargs", "jsrl", "score_range"}
@@ -31,6 +33,8 @@ class SweepSpec:
     :param budget: environment steps per trial, guide steps included
     :param eval_freq: evaluate the learner alone every ``eval_freq`` environment steps
     :param eval_episodes: episodes per evaluation
+    :param stop_at_success: end a trial at the first evaluation whose success rate reaches this (``None``: run the
+        whole budget)
     :param seeds: the seeds of every (task, method) cell
     :param tasks: task name -> its mapping (``env``, ``env_kwargs``, ``jsrl``, ``score_range``)
     :param methods: method name -> its mapping, with a ``zoo`` entry already merged in
@@ -51,6 +55,7 @@ class SweepSpec:
     trial_kind: str = "sb3"
     busy_seconds: float = 1.0
     path: str | None = None
+    stop_at_success: float | None = None
 
     def cells(self) -> list[tuple[str, str, int]]:
         """:return: every trial as (task, method, seed), task-major, in the spec's order"""
@@ -107,7 +112,7 @@ class SweepSpec:
             "hyperparams": method_entry["hyperparams"],
             "jsrl": jsrl,
             "budget": self.budget,
-            "eval": {"freq": self.eval_freq, "episodes": self.eval_episodes},
+            "eval": {"freq": self.eval_freq, "episodes": self.eval_episodes, "stop_at_success": self.stop_at_success},
             "resources": self.resources,
         }
 
@@ -256,6 +261,8 @@ def _check_method(name: str, raw: Any, tasks: dict[str, dict[str, Any]], base_di
     policy = entry.get("policy", "MlpPolicy")
     if not isinstance(policy, str):
         raise TypeError(f"{where} policy must be a policy name such as 'MlpPolicy', got {policy!r}")
+    if policy in SWEEP_POLICIES and SWEEP_POLICIES[policy][0] != algo:
+        raise ValueError(f"{where} policy {policy!r} is a {SWEEP_POLICIES[policy][0]} policy, not one for {algo}")
     return {
         "algo": algo,
         "policy": policy,
@@ -320,7 +327,12 @@ def spec_from_dict(raw: Any, base_dir: str | Path = ".", path: str | None = None
     if not isinstance(name, str) or not name or "/" in name:
         raise ValueError(f"name must be a non-empty string without '/', got {name!r}")
     evaluation = _mapping(raw["eval"], "eval")
-    _check_keys(evaluation, {"freq", "episodes"}, "eval")
+    _check_keys(evaluation, {"freq", "episodes", "stop_at_success"}, "eval")
+    stop_at_success = evaluation.get("stop_at_success")
+    if stop_at_success is not None and (
+        isinstance(stop_at_success, bool) or not isinstance(stop_at_success, (int, float)) or not 0 < stop_at_success <= 1
+    ):
+        raise ValueError(f"eval.stop_at_success must be a success rate in (0, 1], got {stop_at_success!r}")
     seeds = raw["seeds"]
     if not isinstance(seeds, list) or not seeds or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in seeds):
         raise ValueError(f"seeds must be a non-empty list of whole numbers >= 0, got {seeds!r}")
@@ -356,6 +368,7 @@ def spec_from_dict(raw: Any, base_dir: str | Path = ".", path: str | None = None
         trial_kind=trial_kind,
         busy_seconds=float(busy_seconds),
         path=path,
+        stop_at_success=None if stop_at_success is None else float(stop_at_success),
     )
 
 

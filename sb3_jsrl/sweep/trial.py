@@ -22,6 +22,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from sb3_jsrl.common.callbacks import JSRLCallback
 from sb3_jsrl.common.evaluation import evaluate_with_success
+from sb3_jsrl.sweep.policies import SWEEP_POLICIES
 from sb3_jsrl.sweep.storage import (
     HEARTBEAT_SECONDS,
     RESULT,
@@ -84,10 +85,20 @@ class LearnerEvaluation(BaseCallback):
     :param budget: environment steps of the trial
     :param jsrl: the run's JSRL callback, whose count of environment steps includes a hidden roll-in's guide steps
         (``num_timesteps`` does not); ``None`` for a run without JSRL
+    :param stop_at_success: stop training at the first evaluation whose success rate reaches this
     """
 
-    def __init__(self, eval_env: VecEnv, freq: int, n_episodes: int, budget: int, jsrl: JSRLCallback | None = None) -> None:
+    def __init__(
+        self,
+        eval_env: VecEnv,
+        freq: int,
+        n_episodes: int,
+        budget: int,
+        jsrl: JSRLCallback | None = None,
+        stop_at_success: float | None = None,
+    ) -> None:
         super().__init__()
+        self.stop_at_success = stop_at_success
         self.eval_env = eval_env
         self.freq = freq
         self.n_episodes = n_episodes
@@ -106,13 +117,19 @@ class LearnerEvaluation(BaseCallback):
         mean_return, success_rate = evaluate_learner(self.model, self.eval_env, self.n_episodes)
         self.curve.append([self.env_steps, mean_return, success_rate])
 
+    @property
+    def succeeded(self) -> bool:
+        """:return: whether the last evaluation reached ``stop_at_success``"""
+        success_rate = self.curve[-1][2] if self.curve else None
+        return self.stop_at_success is not None and success_rate is not None and success_rate >= self.stop_at_success
+
     def _on_step(self) -> bool:
         env_steps = self.env_steps
         if env_steps >= self._next:
             self.evaluate()
             while self._next <= env_steps:
                 self._next += self.freq
-        return env_steps < self.budget
+        return env_steps < self.budget and not self.succeeded
 
 
 def _single_env(config: dict[str, Any], seed: int) -> VecEnv:
@@ -134,10 +151,16 @@ def train(config: dict[str, Any], directory: Path) -> Curve:
     env = make_vec_env(config["env"], n_envs=config["n_envs"], seed=seed, env_kwargs=config["env_kwargs"])
     jsrl = None if config["jsrl"] is None else JSRLCallback(eval_env=_single_env(config, seed + 20_000), **config["jsrl"])
     evaluation = LearnerEvaluation(
-        _single_env(config, seed + 10_000), config["eval"]["freq"], config["eval"]["episodes"], config["budget"], jsrl
+        _single_env(config, seed + 10_000),
+        config["eval"]["freq"],
+        config["eval"]["episodes"],
+        config["budget"],
+        jsrl,
+        config["eval"].get("stop_at_success"),
     )
     callbacks: list[BaseCallback] = [evaluation] if jsrl is None else [jsrl, evaluation]
-    model = algorithm_class(config["algo"])(config["policy"], env, seed=seed, **config["hyperparams"])
+    policy = SWEEP_POLICIES[config["policy"]][1] if config["policy"] in SWEEP_POLICIES else config["policy"]
+    model = algorithm_class(config["algo"])(policy, env, seed=seed, **config["hyperparams"])
     model.learn(config["budget"], callback=CallbackList(callbacks))
     if not evaluation.curve or evaluation.curve[-1][0] != evaluation.env_steps:
         evaluation.evaluate()
