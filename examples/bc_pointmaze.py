@@ -56,7 +56,7 @@ def main() -> None:
         "MultiInputPolicy",
         make_pointmaze_env("umaze"),
         learning_starts=learning_starts,
-        ent_coef="auto_0.01",  # start low on tasks that end at success (see the README)
+        ent_coef="auto_0.01",  # start low on tasks that end at success (docs/algorithm.md)
         policy_kwargs={"net_arch": net_arch},
         seed=args.seed,
     )

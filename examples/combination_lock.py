@@ -4,7 +4,7 @@ JSRL on the combination lock (the paper's Theorem 4.1): DQN with a noisy guide a
 A LOCK["horizon"]-step lock with LOCK["n_actions"] actions pays 1 only when every action was right; a wrong one
 drops the agent into a dead state for the rest of the episode. The guide knows the combination but plays a random
 action 10% of the time. Each seed trains both learners with the same hyperparameters and budget, two runs at a time,
-and the learner alone is then evaluated. The figures over ten seeds: benchmarks/lock_success.py, the README.
+and the learner alone is then evaluated. The figures over ten seeds: benchmarks/lock_success.py, docs/benchmarks.md.
 
 Run: ``python examples/combination_lock.py [--seeds 4] [--steps STEPS] [--workers 2] [--smoke]``
 """

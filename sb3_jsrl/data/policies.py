@@ -16,7 +16,7 @@ def resolve_policy(spec: str, venv: VecEnv, seed: int | None = None, trusted: bo
         ``bc:path`` (deprecated)
     :param venv: the VecEnv the policy will act in
     :param seed: seed of ``random`` when the spec gives none
-    :param trusted: let a model file run code when loaded (see the README's Security section)
+    :param trusted: let a model file run code when loaded (see docs/security.md)
     :return: the guide
     """
     if os.path.isfile(spec) and ":" not in spec:
