@@ -1,3 +1,4 @@
+import gymnasium as gym
 import numpy as np
 import pytest
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -76,3 +77,9 @@ def test_cli_pointmaze(capsys):
     assert main([*arguments, "--no-progress"]) == 0
     printed = capsys.readouterr().out
     assert printed.startswith("wrote jsrl/pm-v0: ") and printed.strip().endswith(" episodes, 300 transitions")
+
+
+def test_the_registered_id_makes_the_sparse_maze_that_ends_at_the_goal():
+    env = gym.make("sb3_jsrl/PointMaze-v0", maze="umaze")
+    assert env.unwrapped.continuing_task is False and env.unwrapped.reward_type == "sparse"
+    assert env.observation_space == make_pointmaze_env("umaze").observation_space

@@ -14,6 +14,8 @@ def register_envs() -> None:
     # String entry points: pybullet (the ``kuka`` extra) is imported only when a Kuka env is made.
     gymnasium.register(id="sb3_jsrl/KukaGrasp-v0", entry_point="sb3_jsrl.envs.kuka:KukaGraspEnv")
     gymnasium.register(id="sb3_jsrl/KukaInstanceGrasp-v0", entry_point="sb3_jsrl.envs.kuka:KukaInstanceGraspEnv")
+    # gymnasium-robotics' PointMaze with a sparse reward and episodes that end at the goal (the ``data`` extra).
+    gymnasium.register(id="sb3_jsrl/PointMaze-v0", entry_point="sb3_jsrl.envs.pointmaze:make_pointmaze_env")
     # v1: the same task and physics as v0, drawn cheaper (docs/kuka.md).
     gymnasium.register(id="sb3_jsrl/KukaGrasp-v1", entry_point="sb3_jsrl.envs.kuka:KukaGraspEnv", kwargs={"version": 1})
     gymnasium.register(
