@@ -246,7 +246,9 @@ def plot_curriculum(curriculum: Curriculum, path: str, title: str) -> None:
     steps = [evaluation.timestep for evaluation in curriculum.evaluations]
     figure, horizon_axes = plt.subplots(figsize=(6, 3.5), dpi=100)
     horizon_axes.step(steps, [curriculum.horizons[e.stage] for e in curriculum.evaluations], where="post", color="C0")
-    horizon_axes.set(xlabel="environment steps", ylabel="guide horizon h", title=title)
+    horizon_axes.set(
+        xlabel="num_timesteps (a hidden roll-in's guide steps not included)", ylabel="guide horizon h", title=title
+    )
     return_axes = horizon_axes.twinx()
     return_axes.plot(steps, [e.mean_return for e in curriculum.evaluations], "o", color="C1", fillstyle="none")
     return_axes.set_ylabel("evaluation mean return", color="C1")
