@@ -54,15 +54,17 @@ def test_a_trial_writes_its_result_model_and_curriculum(tmp_path: Path):
     assert again == {"status": "skipped"}
 
 
-def test_an_on_policy_trial_counts_the_hidden_roll_in_in_its_budget_and_curve(tmp_path: Path):
-    ppo = {"n_steps": 32, "batch_size": 32, "n_epochs": 1, "policy_kwargs": {"net_arch": [8]}}
-    spec = tiny_spec(
-        budget=400,
-        methods={"ppo_jsrl": {"algo": "ppo", "hyperparams": ppo, "jsrl": {**GUIDE, "horizons": [3], "roll_in": "hidden"}}},
-    )
-    outcome = execute_trial(spec.trial_config("lock4", "ppo_jsrl", 0), str(tmp_path), "the command", owner="me")
-    assert outcome["status"] == "finished"
-    directory = trial_dir(tmp_path, "lock4", "ppo_jsrl", 0)
+@pytest.mark.parametrize(
+    "algo, hyperparams",
+    [("ppo", {"n_steps": 32, "batch_size": 32, "n_epochs": 1}), ("a2c", {"n_steps": 8})],  # A2C writes into policy_kwargs
+)
+def test_an_on_policy_trial_counts_the_hidden_roll_in_in_its_budget_and_curve(tmp_path: Path, algo, hyperparams):
+    hyperparams = {**hyperparams, "policy_kwargs": {"net_arch": [8]}}
+    jsrl = {**GUIDE, "horizons": [3], "roll_in": "hidden"}
+    spec = tiny_spec(budget=400, methods={"jsrl": {"algo": algo, "hyperparams": hyperparams, "jsrl": jsrl}})
+    outcome = execute_trial(spec.trial_config("lock4", "jsrl", 0), str(tmp_path), "the command", owner="me")
+    assert outcome["status"] == "finished", outcome
+    directory = trial_dir(tmp_path, "lock4", "jsrl", 0)
     curve = json.loads((directory / "result.json").read_text())["curve"]
     guide_steps = json.loads((directory / "jsrl_state.json").read_text())["guide_steps"]
     # The guide takes 3 of every 4 steps of the 4-lock: the learner saw about a quarter of the 400 env steps.

@@ -1,5 +1,6 @@
 """One trial, (task, method, seed): train with the package's public API, evaluate the learner alone, write the results."""
 
+import copy
 import importlib.metadata
 import json
 import os
@@ -160,7 +161,9 @@ def train(config: dict[str, Any], directory: Path) -> Curve:
     )
     callbacks: list[BaseCallback] = [evaluation] if jsrl is None else [jsrl, evaluation]
     policy = SWEEP_POLICIES[config["policy"]][1] if config["policy"] in SWEEP_POLICIES else config["policy"]
-    model = algorithm_class(config["algo"])(policy, env, seed=seed, **config["hyperparams"])
+    # A copy: SB3 algorithms write into the dicts they are given (A2C adds its optimizer class to policy_kwargs), and
+    # the config is written to result.json afterwards.
+    model = algorithm_class(config["algo"])(policy, env, seed=seed, **copy.deepcopy(config["hyperparams"]))
     model.learn(config["budget"], callback=CallbackList(callbacks))
     if not evaluation.curve or evaluation.curve[-1][0] != evaluation.env_steps:
         evaluation.evaluate()
