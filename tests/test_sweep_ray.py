@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from sb3_jsrl.cli import main
-from sb3_jsrl.sweep import execute_trial, load_spec, read_result, run_sweep, trial_dir
+from sb3_jsrl.sweep import execute_trial, load_spec, read_result, run_sweep, trial_dir, trial_key
 
 ray = pytest.importorskip("ray")
 pytestmark = pytest.mark.slow
@@ -53,7 +53,7 @@ def test_two_nodes_share_a_four_trial_sweep_and_a_rerun_skips_it(cluster: str, t
     storage = tmp_path / "runs"
     summary = run_sweep(load_spec(spec_file), storage, quiet=True)
     assert (summary.total, summary.finished, summary.failed) == (4, 4, 0)
-    results = [read_result(trial_dir(storage, "lock4", method, seed)) for method in ("dqn", "jsrl") for seed in (0, 1)]
+    results = [read_result(storage, trial_key("lock4", method, seed)) for method in ("dqn", "jsrl") for seed in (0, 1)]
     assert all(result is not None for result in results)
     assert len({result["ray_node"] for result in results}) == 2
     assert results[0]["command"] == (
@@ -62,7 +62,7 @@ def test_two_nodes_share_a_four_trial_sweep_and_a_rerun_skips_it(cluster: str, t
     # The same trial alone, in this process, gives the same curve.
     alone = tmp_path / "alone"
     execute_trial(load_spec(spec_file).trial_config("lock4", "jsrl", 1), str(alone), "", owner="test")
-    assert read_result(trial_dir(alone, "lock4", "jsrl", 1))["curve"] == results[3]["curve"]
+    assert read_result(alone, trial_key("lock4", "jsrl", 1))["curve"] == results[3]["curve"]
     capsys.readouterr()
     assert main(["sweep", "run", str(spec_file), "--storage", str(storage), "--address", cluster, "--quiet"]) == 0
     assert "0 trials finished now, 4 before" in capsys.readouterr().out
@@ -75,9 +75,9 @@ def test_a_failing_trial_is_retried_recorded_and_does_not_stop_the_sweep(cluster
     storage = tmp_path / "runs"
     summary = run_sweep(load_spec(spec_file), storage, max_failures=1, quiet=True)
     assert (summary.finished, summary.failed, summary.retried) == (2, 2, 2)
-    error = (trial_dir(storage, "bad", "dqn", 0) / "error.txt").read_text()
+    error = (Path(trial_dir(storage, "bad", "dqn", 0)) / "error.txt").read_text()
     assert "--- attempt 1" in error and "--- attempt 2" in error and "no_such_kwarg" in error
-    assert read_result(trial_dir(storage, "lock4", "dqn", 0)) is not None
+    assert read_result(storage, trial_key("lock4", "dqn", 0)) is not None
 
 
 def test_ctrl_c_loses_only_the_trials_in_flight_and_the_next_run_continues(cluster: str, tmp_path: Path):
@@ -97,4 +97,4 @@ def test_ctrl_c_loses_only_the_trials_in_flight_and_the_next_run_continues(clust
     assert not list(storage.glob("trials/*/*/*/claim.json"))  # the cancelled trials' claims were released
     second = run_sweep(load_spec(spec_file), storage, quiet=True)
     assert not second.interrupted and second.skipped == first.finished and second.finished == 3 - first.finished
-    assert all(read_result(trial_dir(storage, "lock4", "loop", seed)) is not None for seed in range(3))
+    assert all(read_result(storage, trial_key("lock4", "loop", seed)) is not None for seed in range(3))

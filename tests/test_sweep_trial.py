@@ -8,10 +8,10 @@ import pytest
 import yaml
 
 from sb3_jsrl.cli import main
-from sb3_jsrl.sweep import execute_trial, read_result, spec_from_dict, trial_dir
+from sb3_jsrl.sweep import execute_trial, open_storage, read_result, spec_from_dict, trial_dir, trial_key
 from sb3_jsrl.sweep.progress import Progress
 from sb3_jsrl.sweep.report import write_report
-from sb3_jsrl.sweep.storage import CLAIM, STALE_CLAIM_SECONDS, acquire_claim, check_storage, release_claim
+from sb3_jsrl.sweep.storage import CLAIM, STALE_CLAIM_SECONDS, Storage, acquire_claim, release_claim
 from sb3_jsrl.sweep.trial import evaluate_learner
 
 TINY = {"learning_starts": 50, "policy_kwargs": {"net_arch": [8]}}
@@ -35,7 +35,7 @@ def test_a_trial_writes_its_result_model_and_curriculum(tmp_path: Path):
     spec = tiny_spec()
     outcome = execute_trial(spec.trial_config("lock4", "jsrl", 0), str(tmp_path), "the command", owner="me")
     assert outcome["status"] == "finished"
-    directory = trial_dir(tmp_path, "lock4", "jsrl", 0)
+    directory = Path(trial_dir(tmp_path, "lock4", "jsrl", 0))
     assert directory == tmp_path / "trials" / "lock4" / "jsrl" / "seed_0"
     result = json.loads((directory / "result.json").read_text())
     # Evaluations at 100 and 200 steps, and one at the end of the budget (a guide stretch may run a few steps past it).
@@ -67,7 +67,7 @@ def test_the_trial_command_reproduces_the_curve(tmp_path: Path):
     argv = ["sweep", "trial", str(spec_file), "--task", "lock4", "--method", "jsrl", "--seed", "1"]
     argv += ["--storage", str(tmp_path / "b")]
     assert main(argv) == 0
-    first, second = (read_result(trial_dir(tmp_path / name, "lock4", "jsrl", 1)) for name in "ab")
+    first, second = (read_result(tmp_path / name, trial_key("lock4", "jsrl", 1)) for name in "ab")
     assert first is not None and second is not None
     assert first["curve"] == second["curve"]
     assert second["command"] == "sb3-jsrl sweep trial " + " ".join(argv[2:])
@@ -80,43 +80,59 @@ def test_a_failing_trial_records_its_traceback_and_writes_no_result(tmp_path: Pa
     outcome = execute_trial(spec.trial_config("bad", "dqn", 0), str(tmp_path), "", owner="me", attempt=1)
     execute_trial(spec.trial_config("bad", "dqn", 0), str(tmp_path), "", owner="me", attempt=2)
     assert outcome["status"] == "failed" and "no_such_kwarg" in outcome["error"]
-    directory = trial_dir(tmp_path, "bad", "dqn", 0)
+    directory = Path(trial_dir(tmp_path, "bad", "dqn", 0))
     text = (directory / "error.txt").read_text()
     assert "Traceback" in text and "--- attempt 1" in text and "--- attempt 2" in text
-    assert read_result(directory) is None and not (directory / CLAIM).exists()
+    assert read_result(tmp_path, trial_key("bad", "dqn", 0)) is None and not (directory / CLAIM).exists()
 
 
 def test_claims_exclude_a_second_writer_until_released_or_stale(tmp_path: Path):
-    assert acquire_claim(tmp_path, "first")
-    assert not acquire_claim(tmp_path, "second")
+    storage, key = open_storage(tmp_path), trial_key("lock4", "jsrl", 0)
+    path = Path(trial_dir(tmp_path, "lock4", "jsrl", 0)) / CLAIM
+    assert acquire_claim(storage, key, "first")
+    assert not acquire_claim(storage, key, "second")
     spec = tiny_spec()
     # A trial whose folder is claimed by a live sweep is left to it.
     config = spec.trial_config("lock4", "dqn", 0)
-    claimed = trial_dir(tmp_path, "lock4", "dqn", 0)
-    assert acquire_claim(claimed, "other sweep")
+    assert acquire_claim(storage, trial_key("lock4", "dqn", 0), "other sweep")
     assert execute_trial(config, str(tmp_path), "", owner="me") == {"status": "held"}
-    release_claim(tmp_path, "second")  # not its claim: nothing happens
-    assert not acquire_claim(tmp_path, "second")
-    release_claim(tmp_path, "first")
-    assert acquire_claim(tmp_path, "second")
+    release_claim(storage, key, "second")  # not its claim: nothing happens
+    assert not acquire_claim(storage, key, "second")
+    release_claim(storage, key, "first")
+    assert acquire_claim(storage, key, "second")
     # A claim whose heartbeat stopped is taken over.
     old = time.time() - STALE_CLAIM_SECONDS - 1
-    os.utime(tmp_path / CLAIM, (old, old))
-    assert acquire_claim(tmp_path, "third")
-    assert json.loads((tmp_path / CLAIM).read_text())["owner"] == "third"
+    os.utime(path, (old, old))
+    assert acquire_claim(storage, key, "third")
+    assert json.loads(path.read_text())["owner"] == "third"
+    # A claim being written (created, still empty) is held.
+    path.unlink()
+    path.write_text("")
+    assert not acquire_claim(storage, key, "fourth")
 
 
 def test_a_claim_of_a_dead_process_on_this_host_is_taken_over(tmp_path: Path):
-    assert acquire_claim(tmp_path, "dead")
-    claim = json.loads((tmp_path / CLAIM).read_text())
+    storage, key = open_storage(tmp_path), trial_key("lock4", "jsrl", 0)
+    path = Path(trial_dir(tmp_path, "lock4", "jsrl", 0)) / CLAIM
+    assert acquire_claim(storage, key, "dead")
+    claim = json.loads(path.read_text())
     claim["pid"] = 2**22 + 12345  # above Linux's default pid_max: no such process
-    (tmp_path / CLAIM).write_text(json.dumps(claim))
-    assert acquire_claim(tmp_path, "alive")
+    path.write_text(json.dumps(claim))
+    assert acquire_claim(storage, key, "alive")
 
 
-def test_object_store_uris_are_refused():
-    with pytest.raises(ValueError, match="URI"):
-        check_storage("s3://bucket/lock")
+def test_storage_that_pyarrow_cannot_open_is_refused(tmp_path: Path):
+    with pytest.raises(ValueError, match=r"pyarrow\.fs cannot open this URI"):
+        Storage("nosuchscheme://bucket/lock")
+    with pytest.raises(TypeError, match="str or Path"):
+        open_storage(3)  # type: ignore[arg-type]
+    # A file:// URI is a local folder: temp file + rename, exclusive claims.
+    storage = open_storage(f"file://{tmp_path}/runs")
+    assert storage.local and storage.portable == f"file://{tmp_path}/runs"
+    storage.write("trials/t/m/seed_0/result.json", json.dumps({"complete": True}))
+    assert read_result(tmp_path / "runs", "trials/t/m/seed_0") == {"complete": True}
+    assert acquire_claim(storage, "trials/t/m/seed_0", "me")
+    assert not acquire_claim(open_storage(tmp_path / "runs"), "trials/t/m/seed_0", "you")
 
 
 def test_success_rate_is_none_when_the_env_reports_none():
@@ -145,7 +161,7 @@ def test_progress_line_counts_and_estimate():
 
 
 def _fake_result(storage: Path, task: str, method: str, seed: int, curve: list) -> None:
-    directory = trial_dir(storage, task, method, seed)
+    directory = Path(trial_dir(storage, task, method, seed))
     directory.mkdir(parents=True)
     result = {"complete": True, "task": task, "method": method, "seed": seed, "curve": curve}
     (directory / "result.json").write_text(json.dumps(result))
@@ -155,14 +171,15 @@ def test_report_on_a_partial_sweep(tmp_path: Path):
     from sb3_jsrl.sweep.runner import record_spec
 
     spec = tiny_spec(seeds=[0, 1, 2, 3, 4])
-    record_spec(spec, tmp_path)
+    record_spec(spec, open_storage(tmp_path))
     for seed in range(5):
         _fake_result(tmp_path, "lock4", "jsrl", seed, [[100, 0.5, 0.5], [200, 1.0, 1.0]])
     for seed in range(3):
         _fake_result(tmp_path, "lock4", "dqn", seed, [[100, 0.0, 0.0], [200, float(seed == 0), float(seed == 0)]])
-    trial_dir(tmp_path, "lock4", "dqn", 3).mkdir(parents=True)
-    (trial_dir(tmp_path, "lock4", "dqn", 3) / "error.txt").write_text("Traceback ...")
-    report = write_report(tmp_path, reps=200).read_text()
+    Path(trial_dir(tmp_path, "lock4", "dqn", 3)).mkdir(parents=True)
+    (Path(trial_dir(tmp_path, "lock4", "dqn", 3)) / "error.txt").write_text("Traceback ...")
+    report = write_report(tmp_path, reps=200)
+    assert (tmp_path / "report.md").read_text() == report
     assert "8/10 trials complete" in report
     assert "Missing (2): lock4/dqn/seed_3, lock4/dqn/seed_4" in report
     assert "Failed (see their error.txt): lock4/dqn/seed_3" in report

@@ -1,6 +1,7 @@
 """``sb3-jsrl sweep run | trial | report``: the subcommand, added to ``sb3-jsrl`` by :func:`add_sweep_subcommand`."""
 
 import argparse
+import shlex
 import sys
 from typing import Any
 
@@ -26,7 +27,9 @@ def add_sweep_subcommand(subparsers: Any) -> None:
 
     run = commands.add_parser("run", help="run every unfinished trial of a spec (finished ones are skipped)")
     run.add_argument("spec", help="the sweep spec (YAML, see docs/sweep.md)")
-    run.add_argument("--storage", required=True, help="results folder; on a cluster, one every node can reach")
+    run.add_argument(
+        "--storage", required=True, help="results folder or object-store URI (s3://bucket/prefix); on a cluster, shared"
+    )
     run.add_argument("--address", default=None, help="a running Ray cluster: auto or HOST:PORT (default: embedded Ray)")
     run.add_argument("--max-concurrent", type=_positive, default=None, help="at most this many trials at once")
     run.add_argument("--max-failures", type=_non_negative, default=1, help="retries of a failing trial (default 1)")
@@ -38,11 +41,11 @@ def add_sweep_subcommand(subparsers: Any) -> None:
     trial.add_argument("--task", required=True)
     trial.add_argument("--method", required=True)
     trial.add_argument("--seed", type=int, required=True)
-    trial.add_argument("--storage", required=True, help="results folder")
+    trial.add_argument("--storage", required=True, help="results folder or object-store URI")
     trial.set_defaults(run=_trial)
 
     report = commands.add_parser("report", help="IQM, bootstrap CIs, profiles and curves of a sweep's results")
-    report.add_argument("storage", help="the sweep's results folder")
+    report.add_argument("storage", help="the sweep's results folder or object-store URI")
     report.add_argument("--reps", type=_positive, default=2000, help="bootstrap resamples (default 2000)")
     report.set_defaults(run=_report)
 
@@ -60,11 +63,11 @@ def _run(args: argparse.Namespace) -> None:
         quiet=args.quiet,
     )
     if summary.interrupted:
-        print(f"interrupted: the trials in flight are lost; run the same command to continue ({args.storage})")
+        print(f"interrupted: the trials in flight are lost; run the same command to continue ({shlex.quote(args.storage)})")
         raise SystemExit(130)
     print(
         f"{summary.finished} trials finished now, {summary.skipped} before, {summary.failed} failed, "
-        f"{summary.held} left to another sweep; report: sb3-jsrl sweep report {args.storage}"
+        f"{summary.held} left to another sweep; report: sb3-jsrl sweep report {shlex.quote(args.storage)}"
     )
     if summary.failed:
         raise SystemExit(1)
@@ -75,16 +78,16 @@ def _trial(args: argparse.Namespace) -> None:
 
     from sb3_jsrl.sweep.runner import record_spec
     from sb3_jsrl.sweep.spec import load_spec
-    from sb3_jsrl.sweep.storage import check_storage, trial_dir
+    from sb3_jsrl.sweep.storage import open_storage, trial_dir
     from sb3_jsrl.sweep.trial import execute_trial, trial_command
 
     spec = load_spec(args.spec)
     config = spec.trial_config(args.task, args.method, args.seed)
-    check_storage(args.storage).mkdir(parents=True, exist_ok=True)
-    record_spec(spec, check_storage(args.storage))  # so that a report can be made of cells run one by one
+    storage = open_storage(args.storage)
+    record_spec(spec, storage)  # so that a report can be made of cells run one by one
     command = trial_command(args.spec, args.task, args.method, args.seed, args.storage)
-    outcome = execute_trial(config, str(check_storage(args.storage)), command, owner=uuid.uuid4().hex)
-    directory = trial_dir(args.storage, args.task, args.method, args.seed)
+    outcome = execute_trial(config, storage.portable, command, owner=uuid.uuid4().hex)
+    directory = trial_dir(storage, args.task, args.method, args.seed)
     messages = {
         "finished": f"wrote {directory}/result.json",
         "skipped": f"{directory} is finished already (delete its result.json to run it again)",
@@ -99,5 +102,4 @@ def _trial(args: argparse.Namespace) -> None:
 def _report(args: argparse.Namespace) -> None:
     from sb3_jsrl.sweep.report import write_report
 
-    report = write_report(args.storage, reps=args.reps)
-    print(report.read_text())
+    print(write_report(args.storage, reps=args.reps))

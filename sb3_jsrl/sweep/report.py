@@ -1,30 +1,33 @@
 """``sb3-jsrl sweep report``: rliable's IQM with stratified bootstrap CIs, probability of improvement, performance
-profiles and learning curves of a sweep's results, as report.md, scores.csv and PNGs in the storage folder."""
+profiles and learning curves of a sweep's results, as report.md, scores.csv and PNGs in the sweep's storage."""
 
+import io
 import json
+import shlex
 import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from sb3_jsrl.sweep.storage import ERROR, check_storage, read_result, trial_dir
+from sb3_jsrl.sweep.storage import ERROR, RESULT, Storage, open_storage, read_result, trial_key
 
 _CURVE_REPS = 500  # per evaluation step: a curve costs n_evaluations bootstraps
 _PROFILE_TAUS = 51
 
 
-def load_scores(storage: str | Path) -> Any:
+def load_scores(storage: str | Path | Storage) -> Any:
     """
-    :param storage: a sweep's results folder
+    :param storage: a sweep's results folder or object-store URI
     :return: a pandas DataFrame, one row per trial and evaluation: task, method, seed, timestep, mean_return,
         success_rate (NaN when the env reports none)
     """
     import pandas as pd
 
+    store = open_storage(storage)
     rows = []
-    for path in sorted(Path(storage, "trials").glob("*/*/seed_*/result.json")):
-        result = read_result(path.parent)
+    for key in store.find("trials", RESULT):
+        result = read_result(store, key.rsplit("/", 1)[0])
         if result is None:
             continue
         for timestep, mean_return, success_rate in result["curve"]:
@@ -101,7 +104,16 @@ def _by_seed(table: Any, task: str, method: str, column: str) -> dict[int, float
     return dict(zip(rows["seed"].astype(int), rows[column].astype(float), strict=True))
 
 
-def _plot_curves(scores: Any, task: str, methods: list[str], path: Path, seed: int) -> None:
+def _png(figure: Any) -> bytes:
+    import matplotlib.pyplot as plt
+
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png")
+    plt.close(figure)
+    return buffer.getvalue()
+
+
+def _plot_curves(scores: Any, task: str, methods: list[str], seed: int) -> bytes:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -131,12 +143,11 @@ def _plot_curves(scores: Any, task: str, methods: list[str], path: Path, seed: i
     axes.grid(alpha=0.3)
     axes.legend()
     figure.tight_layout()
-    figure.savefig(path)
-    plt.close(figure)
+    return _png(figure)
 
 
-def _plot_profiles(normalised: Any, methods: list[str], tasks: list[str], path: Path, reps: int) -> list[str]:
-    """Performance profiles over tasks, each method on the seeds it finished on every task; :return: the notes"""
+def _plot_profiles(normalised: Any, methods: list[str], tasks: list[str], reps: int) -> tuple[bytes, list[str]]:
+    """Performance profiles over tasks, each method on the seeds it finished on every task; :return: the PNG, the notes"""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -151,7 +162,7 @@ def _plot_profiles(normalised: Any, methods: list[str], tasks: list[str], path: 
             score_dict[method] = np.array([[scores[s] for scores in per_task] for s in seeds])
             notes.append(f"{method}: {len(seeds)} seeds")
     if not score_dict:
-        return []
+        return b"", []
     taus = np.linspace(0.0, 1.0, _PROFILE_TAUS)
     profiles, cis = library.create_performance_profile(score_dict, taus, reps=reps)
     colours = {method: f"C{index}" for index, method in enumerate(score_dict)}
@@ -169,12 +180,10 @@ def _plot_profiles(normalised: Any, methods: list[str], tasks: list[str], path: 
     )
     axes.legend(handles=[plt.Line2D([0], [0], color=colour) for colour in colours.values()], labels=list(colours))
     figure.tight_layout()
-    figure.savefig(path)
-    plt.close(figure)
-    return notes
+    return _png(figure), notes
 
 
-def _status(storage: Path, sweep: dict[str, Any], table: Any) -> tuple[list[str], list[str]]:
+def _status(storage: Storage, sweep: dict[str, Any], table: Any) -> tuple[list[str], list[str]]:
     """:return: the trials without a result, and those of them that failed"""
     done = set(zip(table["task"], table["method"], table["seed"], strict=True))
     missing, failed = [], []
@@ -183,7 +192,7 @@ def _status(storage: Path, sweep: dict[str, Any], table: Any) -> tuple[list[str]
             for seed in sweep["seeds"]:
                 if (task, method, seed) not in done:
                     missing.append(f"{task}/{method}/seed_{seed}")
-                    if (trial_dir(storage, task, method, seed) / ERROR).is_file():
+                    if storage.exists(f"{trial_key(task, method, seed)}/{ERROR}"):
                         failed.append(f"{task}/{method}/seed_{seed}")
     return missing, failed
 
@@ -223,33 +232,35 @@ def _task_section(table: Any, task: str, methods: list[str], bases: dict[str, st
     return [*lines, ""]
 
 
-def write_report(storage: str | Path, reps: int = 2000) -> Path:
+def write_report(storage: str | Path | Storage, reps: int = 2000) -> str:
     """
-    Write ``report.md``, ``scores.csv``, ``curves_<task>.png`` and ``profiles.png`` into the storage folder. Works on
+    Write ``report.md``, ``scores.csv``, ``curves_<task>.png`` and ``profiles.png`` into the sweep's storage. Works on
     a partial sweep: the report names the trials that are missing or failed.
 
-    :param storage: a sweep's results folder (with the ``sweep.json`` that ``sweep run`` writes)
+    :param storage: a sweep's results folder or object-store URI (with the ``sweep.json`` that ``sweep run`` writes)
     :param reps: bootstrap resamples of each confidence interval
-    :return: the path of report.md
+    :return: the text of report.md
     """
     with warnings.catch_warnings():
         # rliable passes arch a RandomState the old way; arch warns on every bootstrap.
         warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
-        return _write_report(check_storage(storage), reps)
+        return _write_report(open_storage(storage), reps)
 
 
-def _write_report(storage: Path, reps: int) -> Path:
-    record = storage / "sweep.json"
-    if not record.is_file():
-        raise FileNotFoundError(f"{record} does not exist: is {storage} the --storage of a sweep run?")
-    sweep = json.loads(record.read_text())
+def _write_report(storage: Storage, reps: int) -> str:
+    record = storage.read_text("sweep.json")
+    if record is None:
+        raise FileNotFoundError(
+            f"{storage.locate('sweep.json')} does not exist: is {storage.locate()} the --storage of a sweep run?"
+        )
+    sweep = json.loads(record)
     scores = load_scores(storage)
-    scores.to_csv(storage / "scores.csv", index=False)
+    storage.write("scores.csv", scores.to_csv(index=False))
     methods, tasks = list(sweep["methods"]), list(sweep["tasks"])
     table = trial_scores(scores) if not scores.empty else scores.assign(final=[], auc=[], final_success=[])
     missing, failed = _status(storage, sweep, table)
     total = len(tasks) * len(methods) * len(sweep["seeds"])
-    spec = sweep["spec_path"] or "SPEC.yml"
+    spec, quoted = shlex.quote(sweep["spec_path"] or "SPEC.yml"), shlex.quote(storage.location)
     lines = [
         f"# Sweep {sweep['name']}",
         "",
@@ -258,9 +269,9 @@ def _write_report(storage: Path, reps: int) -> Path:
         f"{sweep['eval']['episodes']} episodes. Scores: final = the last evaluation's mean return, AUC = the mean return "
         f"over all evaluations. IQM with 95% stratified bootstrap CIs ({reps} resamples, rliable).",
         "",
-        f"Run: `sb3-jsrl sweep run {spec} --storage {storage}`; one trial: "
-        f"`sb3-jsrl sweep trial {spec} --task TASK --method METHOD --seed SEED --storage {storage}`; "
-        f"this report: `sb3-jsrl sweep report {storage}`.",
+        f"Run: `sb3-jsrl sweep run {spec} --storage {quoted}`; one trial: "
+        f"`sb3-jsrl sweep trial {spec} --task TASK --method METHOD --seed SEED --storage {quoted}`; "
+        f"this report: `sb3-jsrl sweep report {quoted}`.",
         "",
     ]
     if missing:
@@ -270,10 +281,11 @@ def _write_report(storage: Path, reps: int) -> Path:
         lines += [f"Failed (see their error.txt): {', '.join(failed)}.", ""]
     for task in tasks:
         lines += _task_section(table, task, methods, sweep["bases"], reps)
-        _plot_curves(scores, task, methods, storage / f"curves_{task}.png", seed=0)
+        storage.write(f"curves_{task}.png", _plot_curves(scores, task, methods, seed=0))
     if not table.empty:
-        notes = _plot_profiles(_normalised(table, sweep), methods, tasks, storage / "profiles.png", reps)
+        profiles, notes = _plot_profiles(_normalised(table, sweep), methods, tasks, reps)
         if notes:
+            storage.write("profiles.png", profiles)
             lines += [
                 "## Performance profiles over tasks",
                 "",
@@ -283,6 +295,6 @@ def _write_report(storage: Path, reps: int) -> Path:
                 f"the task); each method on the seeds it finished on every task ({'; '.join(notes)}).",
                 "",
             ]
-    path = storage / "report.md"
-    path.write_text("\n".join(lines))
-    return path
+    text = "\n".join(lines)
+    storage.write("report.md", text)
+    return text

@@ -10,7 +10,7 @@ from typing import Any
 
 from sb3_jsrl.sweep.progress import Progress
 from sb3_jsrl.sweep.spec import SweepSpec
-from sb3_jsrl.sweep.storage import check_storage, read_result, record_failure, release_claim, trial_dir, write_atomic
+from sb3_jsrl.sweep.storage import Storage, open_storage, read_result, record_failure, release_claim, trial_key
 from sb3_jsrl.sweep.trial import execute_trial, trial_command
 
 Cell = tuple[str, str, int]
@@ -59,7 +59,7 @@ def _start_ray(ray: Any, address: str | None, runtime_env: dict[str, Any] | None
     return True
 
 
-def record_spec(spec: SweepSpec, storage: Path) -> None:
+def record_spec(spec: SweepSpec, storage: Storage) -> None:
     """Write the resolved spec to ``<storage>/sweep.json``: the report reads the grid and the commands from it."""
     record = {
         "name": spec.name,
@@ -71,12 +71,14 @@ def record_spec(spec: SweepSpec, storage: Path) -> None:
         "budget": spec.budget,
         "eval": {"freq": spec.eval_freq, "episodes": spec.eval_episodes},
     }
-    previous = storage / "sweep.json"
-    if previous.is_file():
-        name = json.loads(previous.read_text()).get("name")
+    previous = storage.read_text("sweep.json")
+    if previous is not None:
+        name = json.loads(previous).get("name")
         if name != spec.name:
-            raise ValueError(f"storage {storage} holds sweep {name!r}, not {spec.name!r}: give each sweep its own storage")
-    write_atomic(previous, json.dumps(record, indent=1))
+            raise ValueError(
+                f"storage {storage.locate()} holds sweep {name!r}, not {spec.name!r}: give each sweep its own storage"
+            )
+    storage.write("sweep.json", json.dumps(record, indent=1))
 
 
 def run_sweep(
@@ -94,7 +96,8 @@ def run_sweep(
     (their claims are released) and returns; the next call continues where this one stopped.
 
     :param spec: the checked spec
-    :param storage: the results folder, shared by every node on a cluster
+    :param storage: the results folder or object-store URI (``s3://bucket/prefix``, ...), shared by every node on a
+        cluster
     :param address: ``None`` starts Ray embedded on this machine's cores; ``"auto"`` or ``HOST:PORT`` joins a cluster
         (an already initialised Ray is used as it is)
     :param max_concurrent: at most this many trials at once (default: as many as the cluster's CPUs hold)
@@ -107,12 +110,11 @@ def run_sweep(
         raise ValueError(f"max_concurrent must be a positive whole number, got {max_concurrent!r}")
     if not isinstance(max_failures, int) or max_failures < 0:
         raise ValueError(f"max_failures must be a whole number >= 0, got {max_failures!r}")
-    storage_path = check_storage(storage)
-    storage_path.mkdir(parents=True, exist_ok=True)
-    record_spec(spec, storage_path)
+    store = open_storage(storage)
+    record_spec(spec, store)
     cells = spec.cells()
     configs = {cell: spec.trial_config(*cell) for cell in cells}
-    queue = deque(cell for cell in cells if read_result(trial_dir(storage_path, *cell)) is None)
+    queue = deque(cell for cell in cells if read_result(store, trial_key(*cell)) is None)
     summary = SweepSummary(total=len(cells), skipped=len(cells) - len(queue))
     progress = Progress(spec.name, len(queue), quiet=quiet)
     progress.say(f"[{spec.name}] {len(cells)} trials: {summary.skipped} finished before (skipped), {len(queue)} to run")
@@ -134,7 +136,7 @@ def run_sweep(
                 cell = queue.popleft()
                 attempts[cell] = attempts.get(cell, 0) + 1
                 command = trial_command(spec.path or "SPEC.yml", *cell, storage)
-                in_flight[remote.remote(configs[cell], str(storage_path), command, owner, attempts[cell])] = cell
+                in_flight[remote.remote(configs[cell], store.portable, command, owner, attempts[cell])] = cell
             progress.update(summary.finished, len(in_flight), len(queue), summary.failed)
             ready, _ = ray.wait(list(in_flight), num_returns=1, timeout=_POLL_SECONDS)
             for reference in ready:
@@ -142,8 +144,8 @@ def run_sweep(
                 try:
                     outcome = ray.get(reference)
                 except ray.exceptions.RayError as error:  # the worker died: nothing in it could record the failure
-                    record_failure(trial_dir(storage_path, *cell), attempts[cell], f"{type(error).__name__}: {error}")
-                    release_claim(trial_dir(storage_path, *cell), owner)
+                    record_failure(store, trial_key(*cell), attempts[cell], f"{type(error).__name__}: {error}")
+                    release_claim(store, trial_key(*cell), owner)
                     outcome = {"status": "failed", "error": type(error).__name__}
                 status = outcome["status"]
                 if status == "finished" or status == "skipped":
@@ -158,13 +160,13 @@ def run_sweep(
                 else:
                     summary.failed += 1
                     summary.failed_cells.append(cell)
-                    progress.say(f"[{spec.name}] {cell} failed {attempts[cell]} times; see {trial_dir(storage_path, *cell)}")
+                    progress.say(f"[{spec.name}] {cell} failed {attempts[cell]} times; see {store.locate(trial_key(*cell))}")
         progress.update(summary.finished, 0, 0, summary.failed)
     except KeyboardInterrupt:
         summary.interrupted = True
         for reference, cell in in_flight.items():
             ray.cancel(reference, force=True)
-            release_claim(trial_dir(storage_path, *cell), owner)
+            release_claim(store, trial_key(*cell), owner)
     finally:
         progress.close()
         if started:

@@ -1,10 +1,12 @@
 """One trial, (task, method, seed): train with the package's public API, evaluate the learner alone, write the results."""
 
+import functools
 import importlib.metadata
 import json
-import os
+import shlex
 import socket
 import subprocess
+import tempfile
 import threading
 import time
 import traceback
@@ -24,13 +26,14 @@ from sb3_jsrl.common.evaluation import evaluate_with_success
 from sb3_jsrl.sweep.storage import (
     HEARTBEAT_SECONDS,
     RESULT,
+    Storage,
     acquire_claim,
+    open_storage,
     read_result,
     record_failure,
     refresh_claim,
     release_claim,
-    trial_dir,
-    write_atomic,
+    trial_key,
 )
 
 _VERSIONED = ("sb3-jsrl", "stable-baselines3", "sb3-contrib", "gymnasium", "torch", "ray")
@@ -57,8 +60,9 @@ def algorithm_class(name: str) -> type[BaseAlgorithm]:
 
 
 def trial_command(spec_path: str, task: str, method: str, seed: int, storage: str | Path) -> str:
-    """:return: the command that runs one trial alone and writes the same files"""
-    return f"sb3-jsrl sweep trial {spec_path} --task {task} --method {method} --seed {seed} --storage {storage}"
+    """:return: the command that runs one trial alone and writes the same files (quoted for a POSIX shell)"""
+    words = ["sb3-jsrl", "sweep", "trial", spec_path, "--task", task, "--method", method, "--seed", str(seed)]
+    return shlex.join([*words, "--storage", str(storage)])
 
 
 def evaluate_learner(model: BaseAlgorithm, env: VecEnv, n_episodes: int) -> tuple[float, float | None]:
@@ -109,12 +113,13 @@ def _single_env(config: dict[str, Any], seed: int) -> VecEnv:
     return env
 
 
-def train(config: dict[str, Any], directory: Path) -> Curve:
+def train(config: dict[str, Any], storage: Storage, key: str) -> Curve:
     """
-    Train one trial and save its model (``model.zip``) and ``jsrl_state.json`` into ``directory``.
+    Train one trial and save its model (``model.zip``) and ``jsrl_state.json`` into its folder.
 
     :param config: a resolved trial config (:meth:`SweepSpec.trial_config`)
-    :param directory: the trial folder
+    :param storage: the sweep's storage
+    :param key: the trial's key
     :return: the evaluation curve, ``[[timestep, mean_return, success_rate_or_null], ...]``
     """
     from sb3_jsrl.common import JSRLCallback
@@ -131,10 +136,10 @@ def train(config: dict[str, Any], directory: Path) -> Curve:
     model.learn(config["budget"], callback=CallbackList(callbacks))
     if not evaluation.curve or evaluation.curve[-1][0] != model.num_timesteps:
         evaluation.evaluate()
-    temporary = directory / ".model.tmp.zip"
-    model.save(temporary)
-    os.replace(temporary, directory / "model.zip")
-    write_atomic(directory / "jsrl_state.json", json.dumps(getattr(model, "jsrl_state", None), indent=1))
+    with tempfile.TemporaryDirectory() as local:
+        model.save(Path(local, "model.zip"))
+        storage.write(f"{key}/model.zip", Path(local, "model.zip").read_bytes())
+    storage.write(f"{key}/jsrl_state.json", json.dumps(getattr(model, "jsrl_state", None), indent=1))
     return evaluation.curve
 
 
@@ -146,6 +151,7 @@ def busy(config: dict[str, Any]) -> Curve:
     return [[config["budget"], 0.0, None]]
 
 
+@functools.cache  # a worker process reuses the packages it imported first: look them up once
 def versions() -> dict[str, str | None]:
     """:return: the versions of the packages a result depends on (``None`` if one is not installed)"""
     found: dict[str, str | None] = {}
@@ -157,6 +163,7 @@ def versions() -> dict[str, str | None]:
     return found
 
 
+@functools.cache  # the code a reused worker runs is what it imported at its first trial
 def git_commit() -> str | None:
     """:return: the commit of the sb3-jsrl checkout being run (``+dirty`` if it has changes), ``None`` if installed"""
     root = Path(__file__).resolve().parents[2]
@@ -181,9 +188,9 @@ def _ray_node() -> str | None:
         return None
 
 
-def _heartbeat(directory: Path, stop: threading.Event) -> None:
+def _heartbeat(storage: Storage, key: str, owner: str, stop: threading.Event) -> None:
     while not stop.wait(HEARTBEAT_SECONDS):
-        refresh_claim(directory)
+        refresh_claim(storage, key, owner)
 
 
 def execute_trial(config: dict[str, Any], storage: str, command: str, owner: str, attempt: int = 1) -> dict[str, Any]:
@@ -192,27 +199,28 @@ def execute_trial(config: dict[str, Any], storage: str, command: str, owner: str
     means the trial is complete). A raised error is recorded in ``error.txt`` and returned, not raised.
 
     :param config: the resolved trial config
-    :param storage: the sweep's storage folder
+    :param storage: the sweep's storage: a folder or an object-store URI
     :param command: the command that runs this trial alone, for the record
     :param owner: the id of the sweep run, written into the claim
     :param attempt: the attempt number, for error.txt
     :return: ``{"status": "finished" | "skipped" | "held" | "failed", ...}``
     """
-    directory = trial_dir(storage, config["task"], config["method"], config["seed"])
-    if not acquire_claim(directory, owner):
+    store = open_storage(storage)
+    key = trial_key(config["task"], config["method"], config["seed"])
+    if not acquire_claim(store, key, owner):
         return {"status": "held"}
     stop = threading.Event()
-    threading.Thread(target=_heartbeat, args=(directory, stop), daemon=True).start()
+    threading.Thread(target=_heartbeat, args=(store, key, owner, stop), daemon=True).start()
     try:
-        if read_result(directory) is not None:
+        if read_result(store, key) is not None:
             return {"status": "skipped"}
         th.set_num_threads(max(1, int(config["resources"]["cpu"])))
         start = time.perf_counter()
         try:
-            curve = busy(config) if config["trial_kind"] == "busy" else train(config, directory)
+            curve = busy(config) if config["trial_kind"] == "busy" else train(config, store, key)
         except Exception:
             text = traceback.format_exc()
-            record_failure(directory, attempt, text)
+            record_failure(store, key, attempt, text)
             return {"status": "failed", "error": text.strip().splitlines()[-1]}
         result = {
             "complete": True,
@@ -221,17 +229,17 @@ def execute_trial(config: dict[str, Any], storage: str, command: str, owner: str
             "seed": config["seed"],
             "command": command,
             "config": config,
-            "versions": versions(),
+            "versions": dict(versions()),
             "git_commit": git_commit(),
             "host": socket.gethostname(),
             "ray_node": _ray_node(),
             "wall_time_s": time.perf_counter() - start,
             "curve": curve,
-            "model": "model.zip" if (directory / "model.zip").is_file() else None,
+            "model": None if config["trial_kind"] == "busy" else "model.zip",
             "jsrl_state": "jsrl_state.json" if config["jsrl"] is not None else None,
         }
-        write_atomic(directory / RESULT, json.dumps(result, indent=1))
+        store.write(f"{key}/{RESULT}", json.dumps(result, indent=1))
         return {"status": "finished", "wall_time_s": result["wall_time_s"]}
     finally:
         stop.set()
-        release_claim(directory, owner)
+        release_claim(store, key, owner)
