@@ -8,9 +8,10 @@ from pathlib import Path
 
 import pytest
 import yaml
+from s3_support import CREDENTIALS, s3_server
 
 from sb3_jsrl.cli import main
-from sb3_jsrl.sweep import execute_trial, load_spec, read_result, run_sweep, trial_dir, trial_key
+from sb3_jsrl.sweep import execute_trial, load_spec, open_storage, read_result, run_sweep, trial_dir, trial_key
 
 ray = pytest.importorskip("ray")
 pytestmark = pytest.mark.slow
@@ -35,16 +36,20 @@ def cluster() -> Iterator[str]:
     from ray.cluster_utils import Cluster
 
     memory = 100 * 1024**2
-    cluster = Cluster(
-        initialize_head=True, head_node_args={"num_cpus": 1, "object_store_memory": memory, "include_dashboard": False}
-    )
-    try:
-        cluster.add_node(num_cpus=1, object_store_memory=memory)
-        ray.init(address=cluster.address, log_to_driver=False)
-        yield cluster.address
-    finally:
-        ray.shutdown()
-        cluster.shutdown()
+    with pytest.MonkeyPatch.context() as patch:
+        # The nodes' processes inherit these: dummy S3 credentials, as real nodes have theirs in env or an instance role.
+        for name, value in CREDENTIALS.items():
+            patch.setenv(name, value)
+        cluster = Cluster(
+            initialize_head=True, head_node_args={"num_cpus": 1, "object_store_memory": memory, "include_dashboard": False}
+        )
+        try:
+            cluster.add_node(num_cpus=1, object_store_memory=memory)
+            ray.init(address=cluster.address, log_to_driver=False)
+            yield cluster.address
+        finally:
+            ray.shutdown()
+            cluster.shutdown()
 
 
 def test_two_nodes_share_a_four_trial_sweep_and_a_rerun_skips_it(cluster: str, tmp_path: Path, capsys):
@@ -66,6 +71,25 @@ def test_two_nodes_share_a_four_trial_sweep_and_a_rerun_skips_it(cluster: str, t
     capsys.readouterr()
     assert main(["sweep", "run", str(spec_file), "--storage", str(storage), "--address", cluster, "--quiet"]) == 0
     assert "0 trials finished now, 4 before" in capsys.readouterr().out
+
+
+def test_two_nodes_write_a_sweep_straight_to_an_object_store(cluster: str, tmp_path: Path, capsys):
+    pytest.importorskip("moto.server")
+    spec_file = tmp_path / "tiny.yml"
+    spec_file.write_text(yaml.safe_dump(SPEC))
+    with s3_server("cluster") as query:
+        uri = f"s3://cluster/tiny{query}"
+        summary = run_sweep(load_spec(spec_file), uri, quiet=True)
+        assert (summary.total, summary.finished, summary.failed) == (4, 4, 0)
+        results = [read_result(uri, trial_key("lock4", method, seed)) for method in ("dqn", "jsrl") for seed in (0, 1)]
+        assert all(result is not None for result in results)
+        assert len({result["ray_node"] for result in results}) == 2  # both nodes wrote to the bucket
+        assert open_storage(uri).exists(f"{trial_key('lock4', 'jsrl', 1)}/model.zip")
+        capsys.readouterr()
+        assert main(["sweep", "run", str(spec_file), "--storage", uri, "--address", cluster, "--quiet"]) == 0
+        assert "0 trials finished now, 4 before" in capsys.readouterr().out
+        assert main(["sweep", "report", uri, "--reps", "100"]) == 0
+        assert "4/4 trials complete" in capsys.readouterr().out and open_storage(uri).exists("report.md")
 
 
 def test_a_failing_trial_is_retried_recorded_and_does_not_stop_the_sweep(cluster: str, tmp_path: Path):
