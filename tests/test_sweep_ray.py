@@ -58,6 +58,7 @@ def test_two_nodes_share_a_four_trial_sweep_and_a_rerun_skips_it(cluster: str, t
     storage = tmp_path / "runs"
     summary = run_sweep(load_spec(spec_file), storage, quiet=True)
     assert (summary.total, summary.finished, summary.failed) == (4, 4, 0)
+    assert summary.setup_s > 0 and summary.trials_s > 0  # the workers' warm-up is timed apart from the trials
     results = [read_result(storage, trial_key("lock4", method, seed)) for method in ("dqn", "jsrl") for seed in (0, 1)]
     assert all(result is not None for result in results)
     assert len({result["ray_node"] for result in results}) == 2

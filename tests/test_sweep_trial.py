@@ -155,6 +155,8 @@ def test_progress_line_counts_and_estimate():
     line = stream.getvalue()
     assert "1/4 finished, 2 running, 1 pending, 1 failed" in line and "0:01:00 elapsed" in line
     assert "~0:01:00 left" in line  # two of four done in a minute
+    progress.trials_start = progress.start + 30  # the first 30 s were set-up: the estimate counts the trials' time
+    assert "~0:00:30 left" in progress.line(finished=1, running=2, pending=1, failed=1)
     quiet = io.StringIO()
     Progress("lock", total=4, quiet=True, stream=quiet).update(1, 2, 1, 0)
     assert quiet.getvalue() == ""

@@ -25,15 +25,18 @@ class Progress:
         self.quiet = quiet
         self.stream = sys.stderr if stream is None else stream
         self.start = time.monotonic()
+        #: when the first trial was dispatched (``None``: at ``start``); the estimate is made from the trials' time
+        self.trials_start: float | None = None
         self._last = ""
         self._in_place = self.stream.isatty()
 
     def line(self, finished: int, running: int, pending: int, failed: int) -> str:
         """:return: the progress line for these counts"""
-        elapsed = time.monotonic() - self.start
+        now = time.monotonic()
+        elapsed = now - self.start
         done = finished + failed
         if done > 0 and done < self.total:
-            rest = f"~{_clock(elapsed / done * (self.total - done))} left"
+            rest = f"~{_clock((now - (self.trials_start or self.start)) / done * (self.total - done))} left"
         elif done >= self.total:
             rest = "done"
         else:

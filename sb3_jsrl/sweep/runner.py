@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import os
+import time
 import uuid
 from collections import deque
 from pathlib import Path
@@ -11,7 +12,7 @@ from typing import Any
 from sb3_jsrl.sweep.progress import Progress
 from sb3_jsrl.sweep.spec import SweepSpec
 from sb3_jsrl.sweep.storage import Storage, open_storage, read_result, record_failure, release_claim, trial_key
-from sb3_jsrl.sweep.trial import execute_trial, trial_command
+from sb3_jsrl.sweep.trial import execute_trial, trial_command, warm_up
 
 Cell = tuple[str, str, int]
 #: Embedded Ray's object store: trials pass only small dicts through it.
@@ -31,6 +32,10 @@ class SweepSummary:
     retried: int = 0
     interrupted: bool = False
     failed_cells: list[Cell] = dataclasses.field(default_factory=list)
+    #: seconds from the call until the first trial was dispatched: the storage scan, Ray's start, the workers' warm-up
+    setup_s: float = 0.0
+    #: seconds from then until the last trial ended
+    trials_s: float = 0.0
 
 
 def _import_ray() -> Any:
@@ -57,6 +62,21 @@ def _start_ray(ray: Any, address: str | None, runtime_env: dict[str, Any] | None
     else:
         ray.init(address=address, runtime_env=runtime_env, log_to_driver=False, configure_logging=False)
     return True
+
+
+def _warm_up(ray: Any, options: dict[str, Any], workers: int, progress: Progress, name: str) -> None:
+    """
+    Have ``workers`` worker processes import the trial code (torch, SB3) at once, before the first trial is
+    dispatched: the reused workers then start their trials warm, and the set-up is timed apart from the trials.
+    """
+    start = time.monotonic()
+    probe = ray.remote(**options)(warm_up)
+    try:
+        processes = set(ray.get([probe.remote() for _ in range(workers)]))
+    except ray.exceptions.RayError as error:  # the trials will fail and record why
+        progress.say(f"[{name}] warming up the workers failed: {type(error).__name__}: {error}")
+        return
+    progress.say(f"[{name}] {len(processes)} worker processes ready in {time.monotonic() - start:.1f} s")
 
 
 def record_spec(spec: SweepSpec, storage: Storage) -> None:
@@ -106,6 +126,7 @@ def run_sweep(
     :param runtime_env: Ray's ``runtime_env`` for the workers (e.g. ``{"working_dir": "."}``)
     :return: the counts
     """
+    called = time.monotonic()
     if max_concurrent is not None and (not isinstance(max_concurrent, int) or max_concurrent < 1):
         raise ValueError(f"max_concurrent must be a positive whole number, got {max_concurrent!r}")
     if not isinstance(max_failures, int) or max_failures < 0:
@@ -124,12 +145,16 @@ def run_sweep(
     started = _start_ray(ray, address, runtime_env)
     owner = uuid.uuid4().hex
     resources = spec.resources
-    remote = ray.remote(
-        num_cpus=resources["cpu"], num_gpus=resources["gpu"], max_retries=0, max_calls=1 if resources["fresh_process"] else 0
-    )(execute_trial)
+    options = {"num_cpus": resources["cpu"], "num_gpus": resources["gpu"], "max_retries": 0}
+    remote = ray.remote(max_calls=1 if resources["fresh_process"] else 0, **options)(execute_trial)
     in_flight: dict[Any, Cell] = {}
     attempts: dict[Cell, int] = {}
     try:
+        limit = max_concurrent or max(1, int(ray.cluster_resources().get("CPU", 1) // resources["cpu"]))
+        if not resources["fresh_process"]:
+            _warm_up(ray, options, min(limit, len(queue)), progress, spec.name)
+        summary.setup_s = time.monotonic() - called
+        progress.trials_start = time.monotonic()
         while queue or in_flight:
             limit = max_concurrent or max(1, int(ray.cluster_resources().get("CPU", 1) // resources["cpu"]))
             while queue and len(in_flight) < limit:
@@ -162,6 +187,7 @@ def run_sweep(
                     summary.failed_cells.append(cell)
                     progress.say(f"[{spec.name}] {cell} failed {attempts[cell]} times; see {store.locate(trial_key(*cell))}")
         progress.update(summary.finished, 0, 0, summary.failed)
+        summary.trials_s = time.monotonic() - (progress.trials_start or progress.start)
     except KeyboardInterrupt:
         summary.interrupted = True
         for reference, cell in in_flight.items():

@@ -3,6 +3,7 @@
 import functools
 import importlib.metadata
 import json
+import os
 import shlex
 import socket
 import subprocess
@@ -177,6 +178,16 @@ def git_commit() -> str | None:
     except (OSError, subprocess.CalledProcessError):
         return None
     return commit.stdout.strip() + ("+dirty" if status.stdout.strip() else "")
+
+
+def warm_up() -> int:
+    """
+    Ray's ``worker_process_setup_hook`` for a sweep: a worker imports this module (torch, SB3, gymnasium) when it
+    starts, before a trial is dispatched to it, not in its first trial.
+
+    :return: the worker's process id
+    """
+    return os.getpid()
 
 
 def _ray_node() -> str | None:
