@@ -45,6 +45,9 @@ def query() -> Iterator[str]:
             yield uri_query
 
 
+SETTLE_SECONDS = storage_module.CLAIM_SETTLE_SECONDS
+
+
 @pytest.fixture(autouse=True)
 def _short_settle(monkeypatch: pytest.MonkeyPatch) -> None:
     """A claim waits CLAIM_SETTLE_SECONDS (2 s) for rival writes; the local server answers in milliseconds."""
@@ -84,7 +87,8 @@ def test_a_trial_writes_its_files_to_the_bucket_like_to_a_folder(query: str, tmp
     assert recorded is not None and shlex.split(recorded["command"]) == ["sb3-jsrl", *argv]
 
 
-def test_object_store_claims_admit_one_writer(query: str, monkeypatch: pytest.MonkeyPatch):
+@pytest.mark.slow
+def test_object_store_claims_admit_at_most_one_writer(query: str, monkeypatch: pytest.MonkeyPatch):
     uri = f"s3://sweeps/claims{query}"
     key = trial_key("lock4", "dqn", 0)
     first, second = Storage(uri), Storage(uri)  # two processes' clients
@@ -92,11 +96,18 @@ def test_object_store_claims_admit_one_writer(query: str, monkeypatch: pytest.Mo
     assert not acquire_claim(second, key, "second")
     release_claim(second, key, "second")  # not its claim: nothing happens
     assert not acquire_claim(second, key, "second")
+    held = json.loads(first.read_text(f"{key}/{CLAIM}") or "{}")
     refresh_claim(second, key, "second")  # not its claim: left as it is
-    assert json.loads(first.read_text(f"{key}/{CLAIM}") or "{}")["owner"] == "first"
+    assert json.loads(first.read_text(f"{key}/{CLAIM}") or "{}") == held
+    refresh_claim(first, key, "first")  # the holder's heartbeat writes the claim again
+    refreshed = json.loads(first.read_text(f"{key}/{CLAIM}") or "{}")
+    assert refreshed["token"] == held["token"] and refreshed["time"] > held["time"]
     release_claim(first, key, "first")
     assert not first.exists(f"{key}/{CLAIM}")
-    # Claimants racing for one trial: exactly one holds it, every round.
+    # Claimants racing for one trial: never two hold it. One whose read-to-written time exceeds the settle time gives
+    # up, so on a loaded machine a round may end with none (the trial is left to a later run): at the real 2 s, rare.
+    monkeypatch.setattr(storage_module, "CLAIM_SETTLE_SECONDS", SETTLE_SECONDS)
+    rounds = []
     for round_ in range(3):
         racing = f"{key}_{round_}"
         barrier, won = threading.Barrier(3), []
@@ -111,7 +122,9 @@ def test_object_store_claims_admit_one_writer(query: str, monkeypatch: pytest.Mo
             thread.start()
         for thread in threads:
             thread.join()
-        assert len(won) == 1, won
+        assert len(won) <= 1, won
+        rounds.append(len(won))
+    assert sum(rounds) >= 1, rounds
     # A claim whose heartbeat stopped is taken over.
     assert acquire_claim(first, key, "first")
     monkeypatch.setattr(storage_module, "STALE_CLAIM_SECONDS", 0.0)

@@ -177,7 +177,7 @@ def run_sweep(
                     summary.finished += 1
                 elif status == "held":
                     summary.held += 1
-                    progress.say(f"[{spec.name}] {cell}: another sweep is running this trial; left to it")
+                    progress.say(f"[{spec.name}] {cell}: its claim is held (by another sweep, see docs/sweep.md); left to it")
                 elif attempts[cell] <= max_failures:
                     summary.retried += 1
                     progress.say(f"[{spec.name}] {cell} failed ({outcome['error']}); retrying")

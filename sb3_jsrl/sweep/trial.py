@@ -221,7 +221,8 @@ def execute_trial(config: dict[str, Any], storage: str, command: str, owner: str
     if not acquire_claim(store, key, owner):
         return {"status": "held"}
     stop = threading.Event()
-    threading.Thread(target=_heartbeat, args=(store, key, owner, stop), daemon=True).start()
+    heartbeat = threading.Thread(target=_heartbeat, args=(store, key, owner, stop), daemon=True)
+    heartbeat.start()
     try:
         if read_result(store, key) is not None:
             return {"status": "skipped"}
@@ -253,4 +254,5 @@ def execute_trial(config: dict[str, Any], storage: str, command: str, owner: str
         return {"status": "finished", "wall_time_s": result["wall_time_s"]}
     finally:
         stop.set()
+        heartbeat.join()  # on an object store a refresh in progress would write the claim again after its release
         release_claim(store, key, owner)
