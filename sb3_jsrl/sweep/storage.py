@@ -32,7 +32,10 @@ class Storage:
     """
 
     def __init__(self, location: str | Path) -> None:
-        import pyarrow.fs
+        try:
+            import pyarrow.fs
+        except ImportError as error:
+            raise ImportError("sweep storage opens through pyarrow: pip install 'sb3-jsrl[sweep]'") from error
 
         text = str(location)
         if not text:
