@@ -45,15 +45,6 @@ def query() -> Iterator[str]:
             yield uri_query
 
 
-SETTLE_SECONDS = storage_module.CLAIM_SETTLE_SECONDS
-
-
-@pytest.fixture(autouse=True)
-def _short_settle(monkeypatch: pytest.MonkeyPatch) -> None:
-    """A claim waits CLAIM_SETTLE_SECONDS (2 s) for rival writes; the local server answers in milliseconds."""
-    monkeypatch.setattr(storage_module, "CLAIM_SETTLE_SECONDS", 0.5)
-
-
 @pytest.mark.slow
 def test_a_trial_writes_its_files_to_the_bucket_like_to_a_folder(query: str, tmp_path: Path, capsys):
     uri = f"s3://sweeps/trial{query}"
@@ -105,8 +96,7 @@ def test_object_store_claims_admit_at_most_one_writer(query: str, monkeypatch: p
     release_claim(first, key, "first")
     assert not first.exists(f"{key}/{CLAIM}")
     # Claimants racing for one trial: never two hold it. One whose read-to-written time exceeds the settle time gives
-    # up, so on a loaded machine a round may end with none (the trial is left to a later run): at the real 2 s, rare.
-    monkeypatch.setattr(storage_module, "CLAIM_SETTLE_SECONDS", SETTLE_SECONDS)
+    # up, so on a loaded machine a round may end with none (the trial is left to a later run).
     rounds = []
     for round_ in range(3):
         racing = f"{key}_{round_}"

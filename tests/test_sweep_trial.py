@@ -4,7 +4,9 @@ import os
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
+import torch as th
 import yaml
 
 from sb3_jsrl.cli import main
@@ -50,6 +52,51 @@ def test_a_trial_writes_its_result_model_and_curriculum(tmp_path: Path):
     # Finished trials are skipped, not run again.
     again = execute_trial(spec.trial_config("lock4", "jsrl", 0), str(tmp_path), "the command", owner="me")
     assert again == {"status": "skipped"}
+
+
+def test_an_on_policy_trial_counts_the_hidden_roll_in_in_its_budget_and_curve(tmp_path: Path):
+    ppo = {"n_steps": 32, "batch_size": 32, "n_epochs": 1, "policy_kwargs": {"net_arch": [8]}}
+    spec = tiny_spec(
+        budget=400,
+        methods={"ppo_jsrl": {"algo": "ppo", "hyperparams": ppo, "jsrl": {**GUIDE, "horizons": [3], "roll_in": "hidden"}}},
+    )
+    outcome = execute_trial(spec.trial_config("lock4", "ppo_jsrl", 0), str(tmp_path), "the command", owner="me")
+    assert outcome["status"] == "finished"
+    directory = Path(trial_dir(tmp_path, "lock4", "ppo_jsrl", 0))
+    curve = json.loads((directory / "result.json").read_text())["curve"]
+    guide_steps = json.loads((directory / "jsrl_state.json").read_text())["guide_steps"]
+    # The guide takes 3 of every 4 steps of the 4-lock: the learner saw about a quarter of the 400 env steps.
+    assert guide_steps > 200
+    steps = [point[0] for point in curve]
+    assert steps[:3] == sorted(steps[:3]) and 100 <= steps[0] < 104
+    assert 400 <= steps[-1] < 404
+
+
+def test_a_trial_stops_once_the_learner_reaches_the_success_rate(tmp_path: Path):
+    # A one-step lock: DQN learns its immediate reward within a few hundred steps, far inside the budget.
+    spec = tiny_spec(
+        budget=3000,
+        eval={"freq": 100, "episodes": 2, "stop_at_success": 1.0},
+        tasks={"lock1": {"env": "sb3_jsrl/CombinationLock-v0", "env_kwargs": {"horizon": 1}}},
+        methods={"dqn": {"algo": "dqn", "hyperparams": {**TINY, "train_freq": 1, "exploration_fraction": 0.01}}},
+    )
+    assert (
+        execute_trial(spec.trial_config("lock1", "dqn", 0), str(tmp_path), "the command", owner="me")["status"] == "finished"
+    )
+    curve = json.loads((Path(trial_dir(tmp_path, "lock1", "dqn", 0)) / "result.json").read_text())["curve"]
+    assert curve[-1][2] == 1.0 and curve[-1][0] < 3000
+    assert all(point[2] < 1.0 for point in curve[:-1])
+
+
+def test_the_zero_q_head_policy_starts_every_q_value_at_zero():
+    from stable_baselines3 import DQN
+
+    from sb3_jsrl.sweep.policies import SWEEP_POLICIES
+
+    model = DQN(SWEEP_POLICIES["ZeroQHeadMlpPolicy"][1], "sb3_jsrl/CombinationLock-v0", policy_kwargs={"net_arch": [8]})
+    observations = th.as_tensor(np.eye(model.observation_space.shape[0], dtype=np.float32))
+    for network in (model.q_net, model.q_net_target):
+        assert th.count_nonzero(network(observations)) == 0
 
 
 def test_the_trial_command_reproduces_the_curve(tmp_path: Path):

@@ -256,7 +256,9 @@ def acquire_claim(storage: Storage, key: str, owner: str) -> bool:
 def _acquire_object(storage: Storage, key: str, content: str, token: str) -> bool:
     # Read, write, wait, read back. With read-after-write consistency (S3, GCS) two claimants can both hold only if
     # one's write landed more than CLAIM_SETTLE_SECONDS after its read; a claimant whose own read-to-written time
-    # exceeds that gives up, so neither can.
+    # exceeds that gives up, so neither can. The first read only warms the connection: the read that counts is timed.
+    if _is_live(storage, key):
+        return False
     started = time.monotonic()
     if _is_live(storage, key):
         return False
