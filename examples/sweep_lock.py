@@ -18,7 +18,7 @@ from pathlib import Path
 import yaml
 
 from sb3_jsrl import Curriculum
-from sb3_jsrl.sweep import run_sweep, spec_from_dict, trial_dir
+from sb3_jsrl.sweep import open_storage, run_sweep, spec_from_dict, trial_key
 from sb3_jsrl.sweep.report import write_report
 
 SPEC = Path(__file__).resolve().parent / "sweep_lock.yml"
@@ -44,14 +44,14 @@ def main() -> None:
     summary = run_sweep(spec, storage)
     print(f"{summary.finished} trials finished now, {summary.skipped} before, {summary.failed} failed (storage {storage})")
     for task, method, seed in spec.cells():
-        state_file = trial_dir(storage, task, method, seed) / "jsrl_state.json"
-        state = (json.loads(state_file.read_text()) if state_file.is_file() else None) or {}  # null for plain DQN
+        text = open_storage(storage).read_text(f"{trial_key(task, method, seed)}/jsrl_state.json")
+        state = (json.loads(text) if text is not None else None) or {}  # null for plain DQN
         if state.get("strategy") == "curriculum":
             curriculum = Curriculum.from_dict(state["curriculum"])
             passed = ", ".join(f"stage {stage} at {step}" for stage, step in curriculum.passed_stages()) or "none"
             last = len(curriculum.horizons) - 1
             print(f"{task} {method} seed {seed}: curriculum at stage {curriculum.stage} of {last}; passed: {passed}")
-    print(write_report(storage).read_text())
+    print(write_report(storage))
 
 
 if __name__ == "__main__":

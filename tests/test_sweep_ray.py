@@ -8,9 +8,10 @@ from pathlib import Path
 
 import pytest
 import yaml
+from s3_support import CREDENTIALS, s3_server
 
 from sb3_jsrl.cli import main
-from sb3_jsrl.sweep import execute_trial, load_spec, read_result, run_sweep, trial_dir
+from sb3_jsrl.sweep import execute_trial, load_spec, open_storage, read_result, run_sweep, trial_dir, trial_key
 
 ray = pytest.importorskip("ray")
 pytestmark = pytest.mark.slow
@@ -35,16 +36,20 @@ def cluster() -> Iterator[str]:
     from ray.cluster_utils import Cluster
 
     memory = 100 * 1024**2
-    cluster = Cluster(
-        initialize_head=True, head_node_args={"num_cpus": 1, "object_store_memory": memory, "include_dashboard": False}
-    )
-    try:
-        cluster.add_node(num_cpus=1, object_store_memory=memory)
-        ray.init(address=cluster.address, log_to_driver=False)
-        yield cluster.address
-    finally:
-        ray.shutdown()
-        cluster.shutdown()
+    with pytest.MonkeyPatch.context() as patch:
+        # The nodes' processes inherit these: dummy S3 credentials, as real nodes have theirs in env or an instance role.
+        for name, value in CREDENTIALS.items():
+            patch.setenv(name, value)
+        cluster = Cluster(
+            initialize_head=True, head_node_args={"num_cpus": 1, "object_store_memory": memory, "include_dashboard": False}
+        )
+        try:
+            cluster.add_node(num_cpus=1, object_store_memory=memory)
+            ray.init(address=cluster.address, log_to_driver=False)
+            yield cluster.address
+        finally:
+            ray.shutdown()
+            cluster.shutdown()
 
 
 def test_two_nodes_share_a_four_trial_sweep_and_a_rerun_skips_it(cluster: str, tmp_path: Path, capsys):
@@ -53,7 +58,8 @@ def test_two_nodes_share_a_four_trial_sweep_and_a_rerun_skips_it(cluster: str, t
     storage = tmp_path / "runs"
     summary = run_sweep(load_spec(spec_file), storage, quiet=True)
     assert (summary.total, summary.finished, summary.failed) == (4, 4, 0)
-    results = [read_result(trial_dir(storage, "lock4", method, seed)) for method in ("dqn", "jsrl") for seed in (0, 1)]
+    assert summary.setup_s > 0 and summary.trials_s > 0  # the workers' warm-up is timed apart from the trials
+    results = [read_result(storage, trial_key("lock4", method, seed)) for method in ("dqn", "jsrl") for seed in (0, 1)]
     assert all(result is not None for result in results)
     assert len({result["ray_node"] for result in results}) == 2
     assert results[0]["command"] == (
@@ -62,10 +68,29 @@ def test_two_nodes_share_a_four_trial_sweep_and_a_rerun_skips_it(cluster: str, t
     # The same trial alone, in this process, gives the same curve.
     alone = tmp_path / "alone"
     execute_trial(load_spec(spec_file).trial_config("lock4", "jsrl", 1), str(alone), "", owner="test")
-    assert read_result(trial_dir(alone, "lock4", "jsrl", 1))["curve"] == results[3]["curve"]
+    assert read_result(alone, trial_key("lock4", "jsrl", 1))["curve"] == results[3]["curve"]
     capsys.readouterr()
     assert main(["sweep", "run", str(spec_file), "--storage", str(storage), "--address", cluster, "--quiet"]) == 0
     assert "0 trials finished now, 4 before" in capsys.readouterr().out
+
+
+def test_two_nodes_write_a_sweep_straight_to_an_object_store(cluster: str, tmp_path: Path, capsys):
+    pytest.importorskip("moto.server")
+    spec_file = tmp_path / "tiny.yml"
+    spec_file.write_text(yaml.safe_dump(SPEC))
+    with s3_server("cluster") as query:
+        uri = f"s3://cluster/tiny{query}"
+        summary = run_sweep(load_spec(spec_file), uri, quiet=True)
+        assert (summary.total, summary.finished, summary.failed) == (4, 4, 0)
+        results = [read_result(uri, trial_key("lock4", method, seed)) for method in ("dqn", "jsrl") for seed in (0, 1)]
+        assert all(result is not None for result in results)
+        assert len({result["ray_node"] for result in results}) == 2  # both nodes wrote to the bucket
+        assert open_storage(uri).exists(f"{trial_key('lock4', 'jsrl', 1)}/model.zip")
+        capsys.readouterr()
+        assert main(["sweep", "run", str(spec_file), "--storage", uri, "--address", cluster, "--quiet"]) == 0
+        assert "0 trials finished now, 4 before" in capsys.readouterr().out
+        assert main(["sweep", "report", uri, "--reps", "100"]) == 0
+        assert "4/4 trials complete" in capsys.readouterr().out and open_storage(uri).exists("report.md")
 
 
 def test_a_failing_trial_is_retried_recorded_and_does_not_stop_the_sweep(cluster: str, tmp_path: Path):
@@ -75,9 +100,9 @@ def test_a_failing_trial_is_retried_recorded_and_does_not_stop_the_sweep(cluster
     storage = tmp_path / "runs"
     summary = run_sweep(load_spec(spec_file), storage, max_failures=1, quiet=True)
     assert (summary.finished, summary.failed, summary.retried) == (2, 2, 2)
-    error = (trial_dir(storage, "bad", "dqn", 0) / "error.txt").read_text()
+    error = (Path(trial_dir(storage, "bad", "dqn", 0)) / "error.txt").read_text()
     assert "--- attempt 1" in error and "--- attempt 2" in error and "no_such_kwarg" in error
-    assert read_result(trial_dir(storage, "lock4", "dqn", 0)) is not None
+    assert read_result(storage, trial_key("lock4", "dqn", 0)) is not None
 
 
 def test_ctrl_c_loses_only_the_trials_in_flight_and_the_next_run_continues(cluster: str, tmp_path: Path):
@@ -97,4 +122,4 @@ def test_ctrl_c_loses_only_the_trials_in_flight_and_the_next_run_continues(clust
     assert not list(storage.glob("trials/*/*/*/claim.json"))  # the cancelled trials' claims were released
     second = run_sweep(load_spec(spec_file), storage, quiet=True)
     assert not second.interrupted and second.skipped == first.finished and second.finished == 3 - first.finished
-    assert all(read_result(trial_dir(storage, "lock4", "loop", seed)) is not None for seed in range(3))
+    assert all(read_result(storage, trial_key("lock4", "loop", seed)) is not None for seed in range(3))
