@@ -23,7 +23,8 @@ import gymnasium
 import numpy as np
 
 import sb3_jsrl  # noqa: F401  (registers the env ids)
-from sb3_jsrl.envs.kuka import VERSIONS
+from sb3_jsrl.envs.kuka import VERSIONS, object_urdfs
+from sb3_jsrl.envs.kuka.meshes import coarse_object_urdf
 
 CASES = [
     ("KukaGrasp", "continuous"),
@@ -131,6 +132,13 @@ def main() -> None:
         parser.error(f"--versions must be among {sorted(VERSIONS)}, got {unknown}")
     if args.core >= 0:
         os.sched_setaffinity(0, {args.core})
+    if any(VERSIONS[version].coarse_objects for version in args.versions):
+        # Coarse object meshes are made once per process, at an object's first use: a cost of the first few hundred
+        # resets, not of a long run. Made here for all objects, so that the figures below are those of a long run.
+        cpu = time.process_time()
+        for urdf in object_urdfs("train"):
+            coarse_object_urdf(urdf)
+        print(f"coarse meshes of the 900 train objects made in {time.process_time() - cpu:.1f} CPU s (once per process)")
 
     results = [
         result

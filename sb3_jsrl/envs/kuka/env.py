@@ -37,17 +37,29 @@ class KukaVersion:
     :param settle_steps: physics steps (of ``SETTLE_TIME_STEP``) that let the objects come to rest at reset
     :param coarse_arm: draw the arm with coarse meshes (same motion, slightly different pixels)
     :param draw_plane: draw the ground plane below the table
+    :param coarse_objects: draw the objects with coarse meshes (same collision meshes, slightly different pixels)
+    :param static_background: draw the plane, table and tray once per camera and the moving bodies over them
+        (the same pixels as drawing everything at every step)
     """
 
     solver_iterations: int
     settle_steps: int
     coarse_arm: bool
     draw_plane: bool
+    coarse_objects: bool = False
+    static_background: bool = False
 
 
 VERSIONS: dict[int, KukaVersion] = {
     0: KukaVersion(solver_iterations=10, settle_steps=20, coarse_arm=False, draw_plane=True),
-    1: KukaVersion(solver_iterations=10, settle_steps=20, coarse_arm=True, draw_plane=False),
+    1: KukaVersion(
+        solver_iterations=10,
+        settle_steps=20,
+        coarse_arm=True,
+        draw_plane=False,
+        coarse_objects=True,
+        static_background=True,
+    ),
 }
 
 # Cartesian limits of the end effector (m), its start pose and the per-step move sizes.
@@ -275,7 +287,14 @@ class KukaGraspEnv(gymnasium.Env):
 
     def _new_scene(self) -> KukaScene:
         settings = self._settings
-        return KukaScene(TIME_STEP, settings.solver_iterations, settings.coarse_arm, settings.draw_plane)
+        return KukaScene(
+            TIME_STEP,
+            settings.solver_iterations,
+            settings.coarse_arm,
+            settings.draw_plane,
+            settings.coarse_objects,
+            settings.static_background,
+        )
 
     def _decode(self, action: np.ndarray | int) -> tuple[np.ndarray, bool]:
         if self.action_type == "discrete":

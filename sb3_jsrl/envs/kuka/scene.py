@@ -3,8 +3,8 @@
 import numpy as np
 
 from sb3_jsrl.envs.kuka.assets import asset
-from sb3_jsrl.envs.kuka.bullet import connect, pybullet
-from sb3_jsrl.envs.kuka.meshes import ARM_SDF, coarse_arm_sdf
+from sb3_jsrl.envs.kuka.bullet import BulletClient, connect, pybullet
+from sb3_jsrl.envs.kuka.meshes import ARM_SDF, coarse_arm_sdf, coarse_object_urdf
 from sb3_jsrl.envs.kuka.robot import OPEN_FINGER_ANGLE, KukaArm
 
 # Top of the tray's flat floor and its extent in x-y (the walls slope outwards from there), measured on tray.urdf
@@ -28,21 +28,45 @@ class KukaScene:
     :param solver_iterations: constraint solver iterations per physics step
     :param coarse_arm: draw the arm with coarse meshes (:func:`~sb3_jsrl.envs.kuka.meshes.coarse_arm_sdf`)
     :param draw_plane: draw the ground plane under the table (seen only at the edges of a jittered camera's view)
+    :param coarse_objects: draw the objects with coarse meshes (:func:`~sb3_jsrl.envs.kuka.meshes.coarse_object_urdf`)
+    :param static_background: draw the bodies that never move (plane, table, tray) once per camera, in a second
+        client, and the moving ones (arm, objects) over that image by depth
     """
 
-    def __init__(self, time_step: float, solver_iterations: int, coarse_arm: bool = False, draw_plane: bool = True) -> None:
+    def __init__(
+        self,
+        time_step: float,
+        solver_iterations: int,
+        coarse_arm: bool = False,
+        draw_plane: bool = True,
+        coarse_objects: bool = False,
+        static_background: bool = False,
+    ) -> None:
         self.client = connect()
         self.client.setPhysicsEngineParameter(numSolverIterations=solver_iterations, deterministicOverlappingPairs=1)
         self.time_step = time_step
         self.client.setTimeStep(time_step)
         self.client.setGravity(0.0, 0.0, -10.0)
-        plane = self.client.loadURDF(asset("plane.urdf"), [0.0, 0.0, -1.0])
-        self.client.loadURDF(asset("table/table.urdf"), [0.5, 0.0, -0.82], [0.0, 0.0, 0.0, 1.0])
-        self.client.loadURDF(asset("tray/tray.urdf"), [0.64, 0.075, -0.19], [0.0, 0.0, 1.0, 0.0])
+        static = _load_static_bodies(self.client)
         self.arm = KukaArm(self.client, coarse_arm_sdf() if coarse_arm else asset(ARM_SDF))
+        self.coarse_objects = coarse_objects
         # TinyRenderer transforms every triangle it is given and skips only fully transparent shapes. The arm's
         # base and first link never enter the camera's view (checked over the workspace with full camera jitter).
-        hidden = [(self.arm.uid, -1), (self.arm.uid, 0)] + ([] if draw_plane else [(plane, -1)])
+        hidden = [(self.arm.uid, -1), (self.arm.uid, 0)]
+        if static_background:
+            hidden += [(body, -1) for body in static]
+        elif not draw_plane:
+            hidden.append((static[0], -1))
+        # Per image the static bodies cost as much as the arm: TinyRenderer visits every pixel of each triangle's
+        # bounding box, and the table's and tray's triangles span the whole image. Drawn once in a client of their
+        # own, they cost one image per camera; a per-pixel depth test composites the moving bodies over them.
+        self._background = None
+        self._background_images: dict[int, tuple[tuple[float, ...], tuple[float, ...], np.ndarray, np.ndarray]] = {}
+        if static_background:
+            self._background = connect()
+            background_bodies = _load_static_bodies(self._background)
+            if not draw_plane:
+                self._background.changeVisualShape(background_bodies[0], -1, rgbaColor=[0.0, 0.0, 0.0, 0.0])
         for body, link in hidden:
             self.client.changeVisualShape(body, link, rgbaColor=[0.0, 0.0, 0.0, 0.0])
         self.object_uids: list[int] = []
@@ -86,6 +110,8 @@ class KukaScene:
         """
         placed: list[tuple[np.ndarray, np.ndarray]] = []
         for urdf in urdfs:
+            if self.coarse_objects:
+                urdf = coarse_object_urdf(urdf)
             orientation = self.client.getQuaternionFromEuler([0.0, 0.0, rng.uniform(-np.pi, np.pi)])
             # Cached graphics shapes make loading an object ~40% cheaper.
             uid = self.client.loadURDF(urdf, [0.0, 0.0, 0.0], orientation, flags=pybullet.URDF_ENABLE_CACHED_GRAPHICS_SHAPES)
@@ -156,16 +182,48 @@ class KukaScene:
         :param projection_matrix: the camera's projection matrix
         :param segmentation: whether to fill and return the segmentation mask (the RGB image is the same either way)
         :return: the RGB image (size, size, 3) uint8 and the segmentation (size, size) of body ids, or ``None``
+            (with ``static_background``, the static bodies' pixels are -1 in it, as is the empty background)
         """
         flags = 0 if segmentation else pybullet.ER_NO_SEGMENTATION_MASK
-        _, _, rgba, _, mask = self.client.getCameraImage(
-            size, size, view_matrix, projection_matrix, renderer=pybullet.ER_TINY_RENDERER, flags=flags
-        )
-        rgb = np.asarray(rgba, dtype=np.uint8).reshape(size, size, 4)[:, :, :3]
-        return np.ascontiguousarray(rgb), np.asarray(mask).reshape(size, size) if segmentation else None
+        rgb, depth, mask = _render(self.client, size, view_matrix, projection_matrix, flags)
+        if self._background is not None:
+            cached = self._background_images.get(size)
+            if cached is None or cached[0] != tuple(view_matrix) or cached[1] != tuple(projection_matrix):
+                background_rgb, background_depth, _ = _render(
+                    self._background, size, view_matrix, projection_matrix, pybullet.ER_NO_SEGMENTATION_MASK
+                )
+                cached = (tuple(view_matrix), tuple(projection_matrix), background_rgb, background_depth)
+                self._background_images[size] = cached
+            # Where a moving body is nearer than the static scene, its pixel is what the z-buffer would have kept.
+            front = depth < cached[3]
+            rgb = np.where(front[:, :, None], rgb, cached[2])
+            mask = np.where(front, mask, -1)
+        return rgb, mask if segmentation else None
 
     def close(self) -> None:
-        """Disconnect the client (idempotent)."""
+        """Disconnect the clients (idempotent)."""
         if self._connected:
             self.client.disconnect()
+            if self._background is not None:
+                self._background.disconnect()
             self._connected = False
+
+
+def _load_static_bodies(client: BulletClient) -> list[int]:
+    """:return: the ids of the plane, table and tray, loaded into ``client`` where the task has them"""
+    return [
+        client.loadURDF(asset("plane.urdf"), [0.0, 0.0, -1.0]),
+        client.loadURDF(asset("table/table.urdf"), [0.5, 0.0, -0.82], [0.0, 0.0, 0.0, 1.0]),
+        client.loadURDF(asset("tray/tray.urdf"), [0.64, 0.075, -0.19], [0.0, 0.0, 1.0, 0.0]),
+    ]
+
+
+def _render(
+    client: BulletClient, size: int, view_matrix: list[float], projection_matrix: list[float], flags: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:return: TinyRenderer's RGB image (size, size, 3) uint8, depth buffer (size, size) and segmentation (size, size)"""
+    _, _, rgba, depth, mask = client.getCameraImage(
+        size, size, view_matrix, projection_matrix, renderer=pybullet.ER_TINY_RENDERER, flags=flags
+    )
+    rgb = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(size, size, 4)[:, :, :3])
+    return rgb, np.asarray(depth).reshape(size, size), np.asarray(mask).reshape(size, size)
