@@ -5,6 +5,7 @@ import ctypes
 import os
 import sys
 from collections.abc import Iterator
+from typing import Any
 
 # pybullet writes with C stdio, below Python's sys.stdout / sys.stderr: only the file descriptors can be silenced.
 _STDOUT, _STDERR = 1, 2
@@ -55,10 +56,22 @@ with quiet_stdio():
 from pybullet_utils.bullet_client import BulletClient  # noqa: E402  (after pybullet's quiet first import)
 
 
+class _Client(BulletClient):
+    """A ``BulletClient`` that binds each pybullet function to its client id once, not at every call."""
+
+    def __getattr__(self, name: str) -> Any:
+        # BulletClient builds a functools.partial (and asks inspect whether it should) at every attribute lookup:
+        # ~30 us, ~40 lookups per env step. Stored on the instance, the next lookup does not reach __getattr__.
+        attribute = super().__getattr__(name)
+        if name != "disconnect":  # BulletClient marks the client closed when disconnect is looked up
+            self.__dict__[name] = attribute
+        return attribute
+
+
 def connect() -> BulletClient:
     """:return: a new ``DIRECT`` client (headless, private to the caller), without the ``argv[0]=`` line it prints"""
     with quiet_stdio():
-        return BulletClient(connection_mode=pybullet.DIRECT)
+        return _Client(connection_mode=pybullet.DIRECT)
 
 
 __all__ = ["BulletClient", "connect", "pybullet", "quiet_stdio"]
