@@ -18,7 +18,8 @@ from sb3_jsrl.common.guides import EnvMethodGuide, GuideAdapter
 from sb3_jsrl.envs.kuka import KukaGraspEnv, KukaInstanceGraspEnv, expert, object_urdfs
 from sb3_jsrl.envs.kuka import env as kuka_env
 from sb3_jsrl.envs.kuka.assets import asset
-from sb3_jsrl.envs.kuka.meshes import COARSE_CELL, decimate
+from sb3_jsrl.envs.kuka.bullet import connect
+from sb3_jsrl.envs.kuka.meshes import COARSE_CELL, coarse_object_urdf, decimate
 
 GRASP_ID = "sb3_jsrl/KukaGrasp-v0"
 INSTANCE_ID = "sb3_jsrl/KukaInstanceGrasp-v0"
@@ -141,18 +142,65 @@ def test_v1_deterministic_with_a_coarse_arm():
     assert 0 < len(triangles) < 1938 / 2 and len(vertices) == triangles.max() + 1
 
 
-def test_no_bodies_left_behind_and_fresh_scenes_change_nothing(monkeypatch):
-    env = KukaGraspEnv(num_objects=3, max_steps=2)
+def test_v1_composites_the_pixels_drawing_everything_gives():
+    env = KukaInstanceGraspEnv(version=1)
+    env.reset(seed=3)
+    for _ in range(2):
+        env.step(env.expert_action())
+    scene = env._scene
+    target = scene.object_uids[env.target_index]
+    composite, composite_mask = scene.camera_image(48, env._view_matrix, env._projection_matrix)
+    # Show the static bodies in the physics client with the background client's colours and draw it all there.
+    for body in range(scene._background.getNumBodies()):
+        for shape in scene._background.getVisualShapeData(body):
+            scene.client.changeVisualShape(body, shape[1], rgbaColor=shape[7])
+    scene._background = None
+    direct, direct_mask = scene.camera_image(48, env._view_matrix, env._projection_matrix)
+    np.testing.assert_array_equal(composite, direct)
+    np.testing.assert_array_equal(composite_mask == target, direct_mask == target)
+    assert (direct_mask == target).any()
+    env.close()
+
+
+def test_coarse_objects_keep_their_collision_mesh(tmp_path):
+    urdf = object_urdfs("train")[17]
+    coarse = coarse_object_urdf(urdf)
+    assert coarse != urdf and coarse_object_urdf(urdf) == coarse  # made once
+    client = connect()
+    original_uid, coarse_uid = client.loadURDF(urdf), client.loadURDF(coarse)
+    np.testing.assert_array_equal(client.getMeshData(original_uid)[1], client.getMeshData(coarse_uid)[1])
+    assert client.getDynamicsInfo(original_uid, -1) == client.getDynamicsInfo(coarse_uid, -1)
+    client.disconnect()
+    original_triangles = len(decimate(urdf.replace(".urdf", ".obj"), 1e-9)[2])
+    assert 0 < len(decimate(coarse.replace(".urdf", ".obj"), 1e-9)[2]) < original_triangles / 2
+    # pybullet_data's object 168 has only NaN vertices: it is kept as it is.
+    broken = asset("random_urdfs/168/168.urdf")
+    assert coarse_object_urdf(broken) == broken
+    # The OBJ reader: polygons are fanned into triangles; faces without normals give none.
+    path = tmp_path / "quad.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//1 4//1\n")
+    vertices, normals, triangles = decimate(str(path), 1e-3)
+    assert vertices[triangles].tolist() == [[[0, 0, 0], [1, 0, 0], [1, 1, 0]], [[0, 0, 0], [1, 1, 0], [0, 1, 0]]]
+    assert normals.tolist() == [[0.0, 0.0, 1.0]] * 4
+    path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n")
+    assert decimate(str(path), 1e-3)[1] is None
+
+
+@pytest.mark.parametrize("version", [0, 1])
+def test_no_bodies_left_behind_and_fresh_scenes_change_nothing(monkeypatch, version):
+    env = KukaGraspEnv(num_objects=3, max_steps=2, version=version)
     bodies = None
     for seed in range(kuka_env.SCENE_RESETS + 5):  # across one fresh scene
         env.reset(seed=seed)
         count = env._scene.client.getNumBodies()
         bodies = count if bodies is None else bodies
         assert count == bodies, f"reset {seed}: {count} bodies, {bodies} after the first reset"
+        if version == 1:
+            assert env._scene._background.getNumBodies() == 3  # plane, table, tray
     env.close()
     # A fresh scene every other reset: the episodes are those of a fresh env.
     monkeypatch.setattr(kuka_env, "SCENE_RESETS", 2)
-    used, fresh = KukaGraspEnv(), KukaGraspEnv()
+    used, fresh = KukaGraspEnv(version=version), KukaGraspEnv(version=version)
     for seed in (1, 2, 3):
         run_expert(used, seed)
     assert _digest(run_expert(used, 8)[0]) == _digest(run_expert(fresh, 8)[0])
