@@ -11,9 +11,9 @@ import numpy as np
 from sb3_jsrl.envs.kuka.assets import asset
 
 ARM_SDF = "kuka_iiwa/kuka_with_gripper2.sdf"
-# Vertices within one cell of this size (m) merge: the arm spans ~15 pixels of a 48x48 image, a cell well under one.
+# Vertices within one cell of this size (m) merge. In the 48x48 image a pixel is ~1.5 cm at the arm and the tray: the
+# arm's links (~10 cm thick) keep their outline at 4 cm cells, the objects (5-8 pixels across) at 2 cm.
 COARSE_CELL = 0.04
-# The objects span ~5-8 pixels: their vertices merge in cells of this size (m).
 OBJECT_CELL = 0.02
 _ARM_LINK_MESHES = [f"meshes/link_{link}.obj" for link in range(8)]
 _generated: dict[str, str] = {}
