@@ -76,6 +76,7 @@ def test_a_task_supplies_the_guide_and_the_method_overrides_it():
         (lambda s: s.update(resources={"cpu": 0}), "resources.cpu"),
         (lambda s: s.update(trial_kind="sleep"), "trial_kind"),
         (lambda s: s["eval"].update(stop_at_success=1.5), "stop_at_success"),
+        (lambda s: s["methods"]["dqn"].update(offline_pretrain={"dataset": "d"}), "only iql has it"),
         (lambda s: s["methods"]["dqn"].update(algo="qrdqn", policy="ZeroQHeadMlpPolicy"), "not one for qrdqn"),
     ],
 )

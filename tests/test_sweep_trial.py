@@ -90,6 +90,25 @@ def test_a_trial_stops_once_the_learner_reaches_the_success_rate(tmp_path: Path)
     assert all(point[2] < 1.0 for point in curve[:-1])
 
 
+def test_an_iql_trial_trains_offline_first_when_the_method_asks(tmp_path: Path):
+    from bc_support import expert_dataset, register_toy_env
+
+    from sb3_jsrl.iql import IQL
+
+    expert_dataset("test/box-v0", n_episodes=5)
+    iql = {"algo": "iql", "hyperparams": {"learning_starts": 50, "batch_size": 16, "policy_kwargs": {"net_arch": [8]}}}
+    spec = tiny_spec(
+        budget=100,
+        tasks={"toy": {"env": register_toy_env(), "env_kwargs": {}}},
+        methods={"online": iql, "pretrained": {**iql, "offline_pretrain": {"dataset": "test/box-v0", "gradient_steps": 30}}},
+    )
+    updates = {}
+    for method in ("online", "pretrained"):
+        assert execute_trial(spec.trial_config("toy", method, 0), str(tmp_path), "cmd", owner="me")["status"] == "finished"
+        updates[method] = IQL.load(Path(trial_dir(tmp_path, "toy", method, 0)) / "model.zip")._n_updates
+    assert updates["pretrained"] == updates["online"] + 30
+
+
 def test_the_zero_q_head_policy_starts_every_q_value_at_zero():
     from stable_baselines3 import DQN
 

@@ -13,7 +13,8 @@ from sb3_jsrl.sweep.policies import SWEEP_POLICIES
 TRIAL_KINDS = ("sb3", "busy")
 _TOP_KEYS = {"name", "budget", "eval", "seeds", "tasks", "methods", "resources", "trial_kind", "busy_seconds"}
 _TASK_KEYS = {"env", "env_kwargs", "jsrl", "score_range"}
-_METHOD_KEYS = {"algo", "policy", "hyperparams", "jsrl", "zoo", "base", "n_envs"}
+_METHOD_KEYS = {"algo", "policy", "hyperparams", "jsrl", "zoo", "base", "n_envs", "offline_pretrain"}
+_OFFLINE_PRETRAIN_KEYS = {"dataset", "gradient_steps", "batch_size", "cosine_actor_decay", "mix_online"}
 _RESOURCE_KEYS = {"cpu", "gpu", "fresh_process"}
 # Set by the runner, not by the spec: the trial's seed, its envs and its budget.
 _RESERVED_HYPERPARAMS = {"env", "seed", "policy", "verbose"}
@@ -110,6 +111,7 @@ class SweepSpec:
             "policy": method_entry["policy"],
             "n_envs": method_entry["n_envs"],
             "hyperparams": method_entry["hyperparams"],
+            "offline_pretrain": method_entry.get("offline_pretrain"),
             "jsrl": jsrl,
             "budget": self.budget,
             "eval": {"freq": self.eval_freq, "episodes": self.eval_episodes, "stop_at_success": self.stop_at_success},
@@ -263,9 +265,20 @@ def _check_method(name: str, raw: Any, tasks: dict[str, dict[str, Any]], base_di
         raise TypeError(f"{where} policy must be a policy name such as 'MlpPolicy', got {policy!r}")
     if policy in SWEEP_POLICIES and SWEEP_POLICIES[policy][0] != algo:
         raise ValueError(f"{where} policy {policy!r} is a {SWEEP_POLICIES[policy][0]} policy, not one for {algo}")
+    offline_pretrain = entry.get("offline_pretrain")
+    if offline_pretrain is not None:
+        if algo != "iql":
+            raise ValueError(f"{where} offline_pretrain trains offline before learn(): only iql has it, not {algo}")
+        offline_pretrain = dict(
+            _json_safe(_mapping(offline_pretrain, f"{where} offline_pretrain"), f"{where} offline_pretrain")
+        )
+        _check_keys(offline_pretrain, _OFFLINE_PRETRAIN_KEYS, f"{where} offline_pretrain")
+        if not isinstance(offline_pretrain.get("dataset"), str):
+            raise ValueError(f"{where} offline_pretrain needs dataset: a local Minari dataset id")
     return {
         "algo": algo,
         "policy": policy,
+        "offline_pretrain": offline_pretrain,
         "n_envs": _positive_int(entry.get("n_envs", 1), f"{where} n_envs"),
         "hyperparams": hyperparams,
         "jsrl": jsrl,

@@ -46,13 +46,15 @@ Curve = list[list[float | int | None]]
 
 def algorithm_class(name: str) -> type[BaseAlgorithm]:
     """
-    :param name: an SB3 or sb3-contrib algorithm, any case (``dqn``, ``SAC``, ``qrdqn``, ``crossq``)
+    :param name: an SB3 or sb3-contrib algorithm, or the package's IQL, any case (``dqn``, ``SAC``, ``qrdqn``, ``iql``)
     :return: its class
     """
     import sb3_contrib
     import stable_baselines3
 
-    classes = {}
+    from sb3_jsrl.iql import IQL
+
+    classes: dict[str, type[BaseAlgorithm]] = {"iql": IQL}
     for module in (stable_baselines3, sb3_contrib):
         for attribute in module.__all__:
             value = getattr(module, attribute)
@@ -170,6 +172,8 @@ def train(config: dict[str, Any], storage: Storage, key: str) -> Curve:
     # A copy: SB3 algorithms write into the dicts they are given (A2C adds its optimizer class to policy_kwargs), and
     # the config is written to result.json afterwards.
     model = algorithm_class(config["algo"])(policy, env, seed=seed, **copy.deepcopy(config["hyperparams"]))
+    if config.get("offline_pretrain") is not None:
+        model.learn_offline(**config["offline_pretrain"])  # type: ignore[attr-defined]
     model.learn(config["budget"], callback=CallbackList(callbacks))
     if not evaluation.curve or evaluation.curve[-1][0] != evaluation.env_steps:
         evaluation.evaluate()
