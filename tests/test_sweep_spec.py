@@ -58,6 +58,32 @@ def test_a_task_supplies_the_guide_and_the_method_overrides_it():
     assert spec_from_dict(raw).base_of("jsrl") == "dqn2"
 
 
+def test_a_task_fills_its_vars_into_every_method():
+    raw = copy.deepcopy(SPEC)
+    raw["tasks"] = {
+        size: {"env": "sb3_jsrl/PointMaze-v0", "vars": {"dataset": f"jsrl/pointmaze-medium/noisy-{size}-v0"}}
+        for size in ("1k", "10k")
+    }
+    raw["methods"] = {
+        "iql": {
+            "algo": "iql",
+            "hyperparams": {"offline_dataset": "{dataset}", "offline_fraction": 0.25},
+            "offline_pretrain": {"dataset": "{dataset}", "gradient_steps": 10},
+        },
+        "jsrl": {
+            "algo": "iql",
+            "hyperparams": {"offline_dataset": "{dataset}"},
+            "jsrl": {"guide": "iql:guides/{task}_{seed}.zip"},
+        },
+    }
+    spec = spec_from_dict(raw)
+    config = spec.trial_config("10k", "iql", 1)
+    assert config["hyperparams"] == {"offline_dataset": "jsrl/pointmaze-medium/noisy-10k-v0", "offline_fraction": 0.25}
+    assert config["offline_pretrain"]["dataset"] == "jsrl/pointmaze-medium/noisy-10k-v0"
+    assert spec.trial_config("1k", "jsrl", 1)["jsrl"]["guide"] == "iql:guides/1k_1.zip"
+    assert spec.methods["iql"]["hyperparams"]["offline_dataset"] == "{dataset}"  # the spec itself is unchanged
+
+
 @pytest.mark.parametrize(
     "change, message",
     [
@@ -78,6 +104,9 @@ def test_a_task_supplies_the_guide_and_the_method_overrides_it():
         (lambda s: s["eval"].update(stop_at_success=1.5), "stop_at_success"),
         (lambda s: s["methods"]["dqn"].update(offline_pretrain={"dataset": "d"}), "only iql has it"),
         (lambda s: s["methods"]["dqn"].update(algo="qrdqn", policy="ZeroQHeadMlpPolicy"), "not one for qrdqn"),
+        (lambda s: s["methods"]["jsrl"]["jsrl"].update(guide="bc:{guide_path}"), r"names \{guide_path\}"),
+        (lambda s: s["tasks"]["lock4"].update(vars={"seed": "1"}), "other than seed and task"),
+        (lambda s: s["tasks"]["lock4"].update(vars={"steps": 5}), "must be a string"),
     ],
 )
 def test_bad_specs_are_refused_with_the_reason(change, message):

@@ -5,6 +5,7 @@ import dataclasses
 import inspect
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +13,8 @@ from sb3_jsrl.sweep.policies import SWEEP_POLICIES
 
 TRIAL_KINDS = ("sb3", "busy")
 _TOP_KEYS = {"name", "budget", "eval", "seeds", "tasks", "methods", "resources", "trial_kind", "busy_seconds"}
-_TASK_KEYS = {"env", "env_kwargs", "jsrl", "score_range"}
+_TASK_KEYS = {"env", "env_kwargs", "jsrl", "score_range", "vars"}
+_PLACEHOLDER = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)\}")
 _METHOD_KEYS = {"algo", "policy", "hyperparams", "jsrl", "zoo", "base", "n_envs", "offline_pretrain"}
 _OFFLINE_PRETRAIN_KEYS = {"dataset", "gradient_steps", "batch_size", "cosine_actor_decay", "mix_online"}
 _RESOURCE_KEYS = {"cpu", "gpu", "fresh_process"}
@@ -37,7 +39,7 @@ class SweepSpec:
     :param stop_at_success: end a trial at the first evaluation whose success rate reaches this (``None``: run the
         whole budget)
     :param seeds: the seeds of every (task, method) cell
-    :param tasks: task name -> its mapping (``env``, ``env_kwargs``, ``jsrl``, ``score_range``)
+    :param tasks: task name -> its mapping (``env``, ``env_kwargs``, ``jsrl``, ``score_range``, ``vars``)
     :param methods: method name -> its mapping, with a ``zoo`` entry already merged in
     :param resources: per trial: ``cpu``, ``gpu`` (Ray resources) and ``fresh_process`` (a new worker per trial)
     :param trial_kind: ``"sb3"`` (train) or ``"busy"`` (busy-loop ``busy_seconds``: measures the runner itself)
@@ -90,14 +92,18 @@ class SweepSpec:
         if seed not in self.seeds:
             raise ValueError(f"Seed {seed} is not one of the spec's seeds {list(self.seeds)}")
         task_entry, method_entry = self.tasks[task], self.methods[method]
+        # "{seed}" and the task's vars in a method's strings (a guide's noise seed, the task's dataset) are filled in
+        # per trial, so one method serves every task and each cell reproduces.
+        values = {**task_entry["vars"], "seed": str(seed), "task": task}
+        where = f"method {method!r} on task {task!r}"
         jsrl = None
         if method_entry["jsrl"] is not None:
             # The task may carry its own guide recipe or dataset; the method's own options win.
-            jsrl = {**task_entry["jsrl"], **method_entry["jsrl"]}
-            # "{seed}" in a string option (e.g. the guide's noise seed) becomes the trial's seed, so each cell reproduces.
-            jsrl = {key: _with_seed(value, seed) for key, value in jsrl.items()}
+            jsrl = _substitute({**task_entry["jsrl"], **method_entry["jsrl"]}, values, f"{where} jsrl")
             if "guide" not in jsrl:
                 raise ValueError(f"Method {method!r} on task {task!r} has no guide: give jsrl.guide in the method or task")
+        hyperparams = _substitute(method_entry["hyperparams"], values, f"{where} hyperparams")
+        offline_pretrain = _substitute(method_entry.get("offline_pretrain"), values, f"{where} offline_pretrain")
         return {
             "name": self.name,
             "task": task,
@@ -110,8 +116,8 @@ class SweepSpec:
             "algo": method_entry["algo"],
             "policy": method_entry["policy"],
             "n_envs": method_entry["n_envs"],
-            "hyperparams": method_entry["hyperparams"],
-            "offline_pretrain": method_entry.get("offline_pretrain"),
+            "hyperparams": hyperparams,
+            "offline_pretrain": offline_pretrain,
             "jsrl": jsrl,
             "budget": self.budget,
             "eval": {"freq": self.eval_freq, "episodes": self.eval_episodes, "stop_at_success": self.stop_at_success},
@@ -119,8 +125,21 @@ class SweepSpec:
         }
 
 
-def _with_seed(value: Any, seed: int) -> Any:
-    return value.replace("{seed}", str(seed)) if isinstance(value, str) else value
+def _substitute(value: Any, values: dict[str, str], where: str) -> Any:
+    """``value`` with every ``{name}`` in its strings (nested ones too) replaced by ``values[name]``."""
+    if isinstance(value, dict):
+        return {key: _substitute(item, values, where) for key, item in value.items()}
+    if isinstance(value, list):
+        return [_substitute(item, values, where) for item in value]
+    if not isinstance(value, str):
+        return value
+
+    def replace(match: re.Match[str]) -> str:
+        if match.group(1) not in values:
+            raise ValueError(f"{where}: {value!r} names {{{match.group(1)}}}, which is not one of {sorted(values)}")
+        return values[match.group(1)]
+
+    return _PLACEHOLDER.sub(replace, value)
 
 
 def _mapping(value: Any, where: str) -> dict[str, Any]:
@@ -301,12 +320,27 @@ def _check_task(name: str, raw: Any) -> dict[str, Any]:
         and score_range[0] < score_range[1]
     ):
         raise ValueError(f"{where} score_range must be [low, high] with low < high, got {score_range!r}")
+    variables = _mapping(entry.get("vars") or {}, f"{where} vars")
+    for key, value in variables.items():
+        if not key.isidentifier() or key in ("seed", "task"):
+            raise ValueError(f"{where} vars: {key!r} must be a name (letters, digits, _) other than seed and task")
+        if not isinstance(value, str):
+            raise TypeError(f"{where} vars.{key} must be a string, got {value!r}")
     return {
         "env": entry["env"],
+        "vars": dict(variables),
         "env_kwargs": dict(_json_safe(_mapping(entry.get("env_kwargs") or {}, f"{where} env_kwargs"), f"{where} env_kwargs")),
         "jsrl": dict(_json_safe(_mapping(entry.get("jsrl") or {}, f"{where} jsrl"), f"{where} jsrl")),
         "score_range": score_range,
     }
+
+
+def _check_seeds(seeds: Any) -> tuple[int, ...]:
+    if not isinstance(seeds, list) or not seeds or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in seeds):
+        raise ValueError(f"seeds must be a non-empty list of whole numbers >= 0, got {seeds!r}")
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds must not repeat, got {seeds!r}")
+    return tuple(seeds)
 
 
 def _check_resources(raw: Any) -> dict[str, Any]:
@@ -346,11 +380,7 @@ def spec_from_dict(raw: Any, base_dir: str | Path = ".", path: str | None = None
         isinstance(stop_at_success, bool) or not isinstance(stop_at_success, (int, float)) or not 0 < stop_at_success <= 1
     ):
         raise ValueError(f"eval.stop_at_success must be a success rate in (0, 1], got {stop_at_success!r}")
-    seeds = raw["seeds"]
-    if not isinstance(seeds, list) or not seeds or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in seeds):
-        raise ValueError(f"seeds must be a non-empty list of whole numbers >= 0, got {seeds!r}")
-    if len(set(seeds)) != len(seeds):
-        raise ValueError(f"seeds must not repeat, got {seeds!r}")
+    seeds = _check_seeds(raw["seeds"])
     tasks_raw, methods_raw = _mapping(raw["tasks"], "tasks"), _mapping(raw["methods"], "methods")
     if not tasks_raw or not methods_raw:
         raise ValueError("the spec needs at least one task and one method")
@@ -369,12 +399,12 @@ def spec_from_dict(raw: Any, base_dir: str | Path = ".", path: str | None = None
     busy_seconds = raw.get("busy_seconds", 1.0)
     if isinstance(busy_seconds, bool) or not isinstance(busy_seconds, (int, float)) or not busy_seconds > 0:
         raise ValueError(f"busy_seconds must be a number > 0, got {busy_seconds!r}")
-    return SweepSpec(
+    spec = SweepSpec(
         name=name,
         budget=_positive_int(raw["budget"], "budget"),
         eval_freq=_positive_int(evaluation.get("freq"), "eval.freq"),
         eval_episodes=_positive_int(evaluation.get("episodes"), "eval.episodes"),
-        seeds=tuple(seeds),
+        seeds=seeds,
         tasks=tasks,
         methods=methods,
         resources=_check_resources(raw.get("resources") or {}),
@@ -383,6 +413,10 @@ def spec_from_dict(raw: Any, base_dir: str | Path = ".", path: str | None = None
         path=path,
         stop_at_success=None if stop_at_success is None else float(stop_at_success),
     )
+    for task in tasks:
+        for method in methods:
+            spec.trial_config(task, method, spec.seeds[0])  # an unknown {name} or a missing guide fails here, not in a worker
+    return spec
 
 
 def load_spec(path: str | Path) -> SweepSpec:
