@@ -15,6 +15,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs
 
 from sb3_jsrl.common.guide_specs import load_guide
+from sb3_jsrl.common.numpy_forward import NumpyMlpForward
 
 
 @runtime_checkable
@@ -117,8 +118,9 @@ class GuideAdapter:
     """
     Gives any guide one interface: batched observations in, valid batched actions out, with the recurrent state of
     SB3 guides kept per sub-env and reset at episode starts. A deterministic SB3 model or policy that is not
-    recurrent is called through one forward pass of its network (:class:`PolicyForward`), skipping ``predict``'s
-    per-call checks.
+    recurrent is called through one forward pass of its network, skipping ``predict``'s per-call checks: in numpy
+    for SB3's MLP policies on vector observations (:class:`~sb3_jsrl.common.numpy_forward.NumpyMlpForward`), else
+    in torch (:class:`PolicyForward`).
 
     :param guide: an SB3 model or policy (anything with SB3's ``predict``), an :class:`EnvMethodGuide`,
         a callable mapping a batch of observations to a batch of actions, or a guide spec string
@@ -163,7 +165,7 @@ class GuideAdapter:
         guide = self.guide
         if isinstance(guide, EnvMethodGuide):
             return lambda _observations: self.venv.env_method(guide.method_name)
-        forward = PolicyForward.of(guide) if self.deterministic else None
+        forward = (NumpyMlpForward.of(guide) or PolicyForward.of(guide)) if self.deterministic else None
         if forward is not None:
             return forward
         if isinstance(guide, PredictingGuide):
@@ -219,14 +221,16 @@ class GuideAdapter:
                 raise ValueError(f"The guide {self.guide!r} returned actions that are not finite: {actions.tolist()}")
             return np.clip(actions, self.action_space.low, self.action_space.high)
         if isinstance(self.action_space, spaces.Discrete):
-            actions = np.asarray(raw_actions).reshape(-1) if np.ndim(raw_actions) == 2 else np.asarray(raw_actions)
-            if actions.shape != (n_envs,) or not np.issubdtype(actions.dtype, np.integer):
+            actions = np.asarray(raw_actions)
+            if actions.ndim == 2:
+                actions = actions.reshape(-1)
+            if actions.shape != (n_envs,) or actions.dtype.kind not in "iu":
                 raise ValueError(
                     f"The guide {self.guide!r} returned actions {actions!r} (shape {actions.shape}, dtype {actions.dtype}), "
                     f"expected {n_envs} integers in {self.action_space}"
                 )
             start, n = int(self.action_space.start), int(self.action_space.n)
-            if np.any((actions < start) | (actions >= start + n)):
+            if n_envs > 0 and (actions.min() < start or actions.max() >= start + n):
                 raise ValueError(
                     f"The guide {self.guide!r} returned actions {actions.tolist()} "
                     f"outside the action space {self.action_space}"

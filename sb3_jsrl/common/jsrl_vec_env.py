@@ -142,17 +142,24 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
 
     def step_async(self, actions: np.ndarray) -> None:
         self.guide_acting = self.episode_steps < self.episode_horizons
-        if self.guide_acting.any() and self._step_permitted is not None and not self._step_permitted():
+        guide_acts = bool(self.guide_acting.any())
+        if guide_acts and self._step_permitted is not None and not self._step_permitted():
             # Nobody will store what the guide would execute: the episodes under way go on without it.
             self.episode_horizons[:] = 0
             self.guide_acting[:] = False
-        # Copy: DummyVecEnv keeps a reference to the array, and the caller's array is its replay-buffer action.
-        actions = np.array(actions, copy=True)
-        if self.guide_acting.any():
+            guide_acts = False
+        # Copies: DummyVecEnv keeps a reference to the array, and the caller's array is its replay-buffer action.
+        if guide_acts:
             if self._last_obs is None:
                 raise RuntimeError("JSRLVecEnvWrapper.step_async was called before reset()")
             guide_actions = self.guide_adapter.act(self._last_obs)
-            actions[self.guide_acting] = guide_actions[self.guide_acting]
+            if self.guide_acting.all():
+                actions = np.array(guide_actions, dtype=np.asarray(actions).dtype, copy=True)
+            else:
+                actions = np.array(actions, copy=True)
+                actions[self.guide_acting] = guide_actions[self.guide_acting]
+        else:
+            actions = np.array(actions, copy=True)
         self._executed_actions = actions
         self.venv.step_async(actions)
 
