@@ -4,7 +4,7 @@ seeds; the learner alone (deterministic) is evaluated against the **total** envi
 A second part measures the roll-in's cost in environment steps per second beside plain PPO.
 
 Run: ``nice python benchmarks/on_policy.py [--horizons 8 12] [--seeds 5] [--env-steps 60000] [--workers 2]``
-and ``nice python benchmarks/on_policy.py --overhead``.
+and ``python benchmarks/on_policy.py --overhead [--repeats 3]``.
 Writes markdown tables to stdout and the per-run curves to ``benchmarks/.cache/on_policy.jsonl``.
 """
 
@@ -112,35 +112,51 @@ def first_success(curve: list[list[float]]) -> float:
     return float("inf")
 
 
-def overhead(steps: int) -> None:
-    """Environment steps per second (learner + guide) of PPO alone and PPO + JSRL at fixed horizons."""
+def overhead_run(vec_env: str, h: int | None, steps: int) -> tuple[float, float]:
+    """:return: (env steps, learner steps) per second of one PPO run: per CPU second of this process on DummyVecEnv,
+    per wall second on SubprocVecEnv (its envs' CPU time is in other processes)"""
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    lock = {"horizon": 12, "n_actions": N_ACTIONS}
+    cls = DummyVecEnv if vec_env == "DummyVecEnv" else SubprocVecEnv
+    clock = time.process_time if cls is DummyVecEnv else time.perf_counter
+    env = make_vec_env("sb3_jsrl/CombinationLock-v0", n_envs=N_ENVS, env_kwargs=lock, seed=0, vec_env_cls=cls)
+    model = PPO("MlpPolicy", env, policy_kwargs={"net_arch": [16]}, seed=0, **ALGOS["PPO"][1])  # type: ignore[arg-type]
+    callback = None
+    if h is not None:
+        eval_env = Monitor(gym.make("sb3_jsrl/CombinationLock-v0", **lock))
+        guide = CombinationLockGuide.from_env(eval_env, epsilon=GUIDE_EPSILON)
+        callback = JSRLCallback(guide, eval_env=eval_env, horizons=[h], eval_freq=10**9, n_horizon_episodes=1)
+    start = clock()
+    model.learn(steps, callback=callback)
+    seconds = clock() - start
+    env.close()
+    guide_steps = 0 if callback is None else model.jsrl_state["guide_steps"]
+    return (model.num_timesteps + guide_steps) / seconds, model.num_timesteps / seconds
+
+
+def overhead(steps: int, repeats: int) -> None:
+    """Environment steps per second (learner + guide) of PPO alone and PPO + JSRL at fixed horizons, interleaved."""
     import torch as th
 
     import sb3_jsrl  # noqa: F401
 
     th.set_num_threads(1)
-    lock = {"horizon": 12, "n_actions": N_ACTIONS}
-    print("| setting | env steps/s | learner steps/s |")
-    print("| --- | --- | --- |")
-    for vec_env in ("DummyVecEnv", "SubprocVecEnv"):
-        for h in (None, 0, 6, 11):
-            from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
-
-            cls = DummyVecEnv if vec_env == "DummyVecEnv" else SubprocVecEnv
-            env = make_vec_env("sb3_jsrl/CombinationLock-v0", n_envs=N_ENVS, env_kwargs=lock, seed=0, vec_env_cls=cls)
-            model = PPO("MlpPolicy", env, policy_kwargs={"net_arch": [16]}, seed=0, **ALGOS["PPO"][1])  # type: ignore[arg-type]
-            callback = None
-            if h is not None:
-                eval_env = Monitor(gym.make("sb3_jsrl/CombinationLock-v0", **lock))
-                guide = CombinationLockGuide.from_env(eval_env, epsilon=GUIDE_EPSILON)
-                callback = JSRLCallback(guide, eval_env=eval_env, horizons=[h], eval_freq=10**9, n_horizon_episodes=1)
-            start = time.perf_counter()
-            model.learn(steps, callback=callback)
-            seconds = time.perf_counter() - start
-            guide_steps = 0 if callback is None else model.jsrl_state["guide_steps"]
-            name = f"{vec_env}, PPO" + ("" if h is None else f" + JSRL h = {h}")
-            print(f"| {name} | {(model.num_timesteps + guide_steps) / seconds:.0f} | {model.num_timesteps / seconds:.0f} |")
-            env.close()
+    settings = [(vec_env, h) for vec_env in ("DummyVecEnv", "SubprocVecEnv") for h in (None, 0, 6, 11)]
+    runs: dict[tuple[str, int | None], list[tuple[float, float]]] = {setting: [] for setting in settings}
+    for _ in range(repeats):
+        for vec_env, h in settings:
+            runs[(vec_env, h)].append(overhead_run(vec_env, h, steps))
+    print("| setting | env steps/s | learner steps/s | learner steps/s, ratio to plain PPO |")
+    print("| --- | --- | --- | --- |")
+    for vec_env, h in settings:
+        env_rate = statistics.median(rate for rate, _ in runs[(vec_env, h)])
+        learner_rate = statistics.median(rate for _, rate in runs[(vec_env, h)])
+        plain = statistics.median(rate for _, rate in runs[(vec_env, None)])
+        name = f"{vec_env}, PPO" + ("" if h is None else f" + JSRL h = {h}")
+        print(f"| {name} | {env_rate:.0f} | {learner_rate:.0f} | {learner_rate / plain:.2f} |")
+    print(f"\n{steps} learner steps per run, median of {repeats} interleaved runs")
+    print("DummyVecEnv per CPU second, SubprocVecEnv per wall second")
 
 
 def main() -> None:
@@ -151,10 +167,11 @@ def main() -> None:
     parser.add_argument("--env-steps", type=int, default=60_000, help="budget of total env steps (learner + guide)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--overhead", action="store_true", help="measure the roll-in's steps per second instead")
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved runs per setting of --overhead")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / ".cache" / "on_policy.jsonl")
     args = parser.parse_args()
     if args.overhead:
-        overhead(2048)
+        overhead(2048, args.repeats)
         return
 
     methods = [algo + variant for algo in args.algos for variant in VARIANTS]

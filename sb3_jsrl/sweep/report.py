@@ -118,7 +118,8 @@ def _plot_curves(scores: Any, task: str, methods: list[str], seed: int) -> bytes
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from rliable import library, metrics
+    from rliable import library
+    from scipy.stats import trim_mean
 
     figure, axes = plt.subplots(figsize=(6, 3.5), dpi=100)
     for colour, method in enumerate(methods):
@@ -131,7 +132,8 @@ def _plot_curves(scores: Any, task: str, methods: list[str], seed: int) -> bytes
         data = curves.to_numpy()[:, None, :]  # runs x 1 task x evaluations
 
         def iqm_per_step(values: np.ndarray) -> np.ndarray:
-            return np.array([metrics.aggregate_iqm(values[..., step]) for step in range(values.shape[-1])])
+            # rliable's aggregate_iqm (a 25% trimmed mean over runs x tasks) at every step in one call, not one per step.
+            return trim_mean(values.reshape(-1, values.shape[-1]), proportiontocut=0.25, axis=0)
 
         point, interval = library.get_interval_estimates(
             {method: data}, iqm_per_step, reps=_CURVE_REPS, random_state=np.random.RandomState(seed)
