@@ -7,7 +7,8 @@ trials run in Ray's workers, so their curricula are not printed as they go; the 
 each JSRL trial's curriculum ended (from its jsrl_state.json), and the report's table. Finished trials are skipped when
 the script runs again with the same ``--out`` (the storage); the report (report.md, scores.csv, curves_lock8.png,
 profiles.png) is written there. Needs the ``sweep`` extra (ray[tune], rliable, matplotlib, pandas, pyyaml).
-Run: ``python examples/sweep_lock.py [--out DIR]``, or ``--smoke`` (one seed, 300 steps per trial; mostly Ray's start).
+Run: ``python examples/sweep_lock.py [--out DIR]``, or ``--smoke`` (one seed, 300 steps per trial, 200 bootstrap
+resamples; mostly Ray's start).
 """
 
 import argparse
@@ -51,7 +52,7 @@ def main() -> None:
             passed = ", ".join(f"stage {stage} at {step}" for stage, step in curriculum.passed_stages()) or "none"
             last = len(curriculum.horizons) - 1
             print(f"{task} {method} seed {seed}: curriculum at stage {curriculum.stage} of {last}; passed: {passed}")
-    print(write_report(storage))
+    print(write_report(storage, reps=200 if args.smoke else 2000))  # a smoke run's intervals need not be tight
 
 
 if __name__ == "__main__":
