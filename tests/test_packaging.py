@@ -1,4 +1,5 @@
-"""The built sdist and wheel install into a fresh venv and import there, with the version and the zoo yml files."""
+"""The built sdist and wheel install into a fresh venv and import there, with the version and the zoo yml files,
+which jsrl-zoo finds in the installed package."""
 
 import json
 import os
@@ -13,12 +14,14 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 VERSION = (ROOT / "sb3_jsrl" / "version.txt").read_text().strip()
 YML_FILES = sorted(path.name for path in (ROOT / "hyperparams").glob("*.yml"))
-# Run in the venv: which sb3_jsrl was imported, its version, and the yml files the package holds.
+# Run in the venv: which sb3_jsrl was imported, its version, the yml files the package holds and the one jsrl-zoo
+# picks for sac_jsrl (the installed copy, with no repository around it).
 PROBE = (
-    "import json, importlib.resources, sb3_jsrl; "
-    "print(json.dumps({'file': sb3_jsrl.__file__, 'version': sb3_jsrl.__version__, "
-    "'yml': sorted(p.name for p in (importlib.resources.files('sb3_jsrl') / 'hyperparams').iterdir() "
-    "if p.name.endswith('.yml'))}))"
+    "import json, importlib.resources, sb3_jsrl; from sb3_jsrl.zoo import default_config; "
+    "files = {p.name: p.read_text() for p in (importlib.resources.files('sb3_jsrl') / 'hyperparams').iterdir() "
+    "if p.name.endswith('.yml')}; "
+    "print(json.dumps({'file': sb3_jsrl.__file__, 'version': sb3_jsrl.__version__, 'yml': files, "
+    "'zoo_config': str(default_config('sac_jsrl'))}))"
 )
 
 
@@ -43,6 +46,7 @@ def dist(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("packaging")
 @pytest.mark.parametrize("kind", ["wheel", "sdist"])
 def test_the_built_distribution_installs_and_imports_in_a_fresh_venv(dist: Path, tmp_path: Path, kind: str):
     pattern = "*.whl" if kind == "wheel" else "*.tar.gz"
@@ -58,4 +62,7 @@ def test_the_built_distribution_installs_and_imports_in_a_fresh_venv(dist: Path,
     probe = json.loads(run([str(python), "-c", PROBE], cwd=tmp_path).strip().splitlines()[-1])
     assert Path(probe["file"]).is_relative_to(tmp_path / "venv"), f"imported {probe['file']}, not the installed copy"
     assert probe["version"] == VERSION
-    assert YML_FILES and probe["yml"] == YML_FILES
+    assert YML_FILES and sorted(probe["yml"]) == YML_FILES
+    for name, text in probe["yml"].items():
+        assert text == (ROOT / "hyperparams" / name).read_text()
+    assert Path(probe["zoo_config"]) == Path(probe["file"]).parent / "hyperparams" / "sac_jsrl.yml"

@@ -14,7 +14,7 @@ from sb3_jsrl.cli import main
 from sb3_jsrl.sweep import execute_trial, load_spec, open_storage, read_result, run_sweep, trial_dir, trial_key
 
 ray = pytest.importorskip("ray")
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("ray_cluster")]
 
 GUIDE = "combination_lock?epsilon=0.1&seed={seed}"
 TINY = {"learning_starts": 50, "policy_kwargs": {"net_arch": [8]}}

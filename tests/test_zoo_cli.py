@@ -1,13 +1,12 @@
 """
 ``jsrl-zoo`` and stock ``rl_zoo3`` in subprocesses, a few hundred steps each on the combination lock: saved model,
-config and ``jsrl/`` log keys, ``enjoy``, ``-optimize``, continuing with ``-i``, and the packaged configs in a wheel.
+config and ``jsrl/`` log keys, ``enjoy``, ``-optimize`` and continuing with ``-i`` (the packaged configs in a built
+wheel: test_packaging.py).
 """
 
 import os
-import shutil
 import subprocess
 import sys
-import zipfile
 from pathlib import Path
 
 import pytest
@@ -16,7 +15,7 @@ from stable_baselines3 import DQN
 
 from sb3_jsrl.zoo import default_config
 
-# Each test runs the zoo in subprocesses (and one builds a wheel): tens of seconds each.
+# Each test runs the zoo in subprocesses: tens of seconds each.
 pytestmark = pytest.mark.slow
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -147,31 +146,3 @@ def test_jsrl_zoo_optimize_samples_the_base_algorithm(tmp_path):
     reports = list((tmp_path / "logs" / "dqn_jsrl").glob("report_*.csv"))
     assert len(reports) == 1
     assert reports[0].read_text().count("COMPLETE") == 2
-
-
-def test_wheel_ships_the_configs_where_jsrl_zoo_finds_them(tmp_path):
-    source = tmp_path / "source"
-    source.mkdir()
-    for name in ("setup.cfg", "pyproject.toml", "MANIFEST.in", "LICENSE", "README.md"):
-        if (REPO_ROOT / name).exists():
-            shutil.copy(REPO_ROOT / name, source / name)
-    shutil.copytree(REPO_ROOT / "hyperparams", source / "hyperparams")
-    shutil.copytree(REPO_ROOT / "sb3_jsrl", source / "sb3_jsrl", symlinks=True, ignore=shutil.ignore_patterns("__pycache__"))
-    run(["-m", "pip", "wheel", str(source), "--no-deps", "--no-build-isolation", "-q", "-w", str(tmp_path / "dist")], tmp_path)
-    (wheel,) = (tmp_path / "dist").glob("sb3_jsrl-*.whl")
-    site = tmp_path / "site"
-    with zipfile.ZipFile(wheel) as archive:
-        archive.extractall(site)
-    for yml in (REPO_ROOT / "hyperparams").glob("*.yml"):
-        assert (site / "sb3_jsrl" / "hyperparams" / yml.name).read_text() == yml.read_text()
-    # Installed (not editable): the package finds its own copy, with no repository around it.
-    completed = subprocess.run(
-        [sys.executable, "-c", "from sb3_jsrl.zoo import default_config; print(default_config('sac_jsrl'))"],
-        cwd=tmp_path,
-        env={**os.environ, "PYTHONPATH": str(site)},
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert completed.returncode == 0, completed.stderr
-    assert Path(completed.stdout.strip()) == site / "sb3_jsrl" / "hyperparams" / "sac_jsrl.yml"
