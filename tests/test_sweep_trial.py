@@ -173,6 +173,7 @@ def test_claims_exclude_a_second_writer_until_released_or_stale(tmp_path: Path):
     os.utime(path, (old, old))
     assert acquire_claim(storage, key, "third")
     assert json.loads(path.read_text())["owner"] == "third"
+    assert [child.name for child in path.parent.iterdir()] == [CLAIM]  # the stale claim is gone, not set aside
     # A claim being written (created, still empty) is held.
     path.unlink()
     path.write_text("")

@@ -242,10 +242,13 @@ def acquire_claim(storage: Storage, key: str, owner: str) -> bool:
             if _is_live(storage, key):
                 return False
             # Renaming is atomic: of two processes taking over one stale claim, only one succeeds.
+            stale = directory / f".stale-claim.{uuid.uuid4().hex}"
             try:
-                os.rename(path, directory / f".stale-claim.{uuid.uuid4().hex}")
+                os.rename(path, stale)
             except FileNotFoundError:
                 pass
+            else:
+                stale.unlink()
             continue
         with os.fdopen(descriptor, "w") as file:
             file.write(content)
