@@ -15,7 +15,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs
 
 from sb3_jsrl.common.guide_specs import load_guide
-from sb3_jsrl.common.numpy_forward import NumpyMlpForward
+from sb3_jsrl.common.numpy_forward import NumpyMlpForward, env_actions
 
 
 @runtime_checkable
@@ -265,7 +265,6 @@ class PolicyForward:
 
     def __init__(self, policy: BasePolicy) -> None:
         self.policy = policy
-        self.action_space = policy.action_space
 
     @classmethod
     def of(cls, guide: Any) -> "PolicyForward | None":
@@ -289,8 +288,4 @@ class PolicyForward:
             policy.set_training_mode(False)
         obs_tensor, _ = policy.obs_to_tensor(observations)  # type: ignore[arg-type]
         with th.no_grad():
-            actions = policy._predict(obs_tensor, deterministic=True).cpu().numpy()
-        actions = actions.reshape((-1, *self.action_space.shape))  # type: ignore[arg-type, misc]
-        if isinstance(self.action_space, spaces.Box):
-            return policy.unscale_action(actions) if policy.squash_output else actions
-        return actions
+            return env_actions(policy, policy._predict(obs_tensor, deterministic=True).cpu().numpy())

@@ -148,18 +148,13 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
             self.episode_horizons[:] = 0
             self.guide_acting[:] = False
             guide_acts = False
-        # Copies: DummyVecEnv keeps a reference to the array, and the caller's array is its replay-buffer action.
+        # Copy: DummyVecEnv keeps a reference to the array, and the caller's array is its replay-buffer action.
+        actions = np.array(actions, copy=True)
         if guide_acts:
             if self._last_obs is None:
                 raise RuntimeError("JSRLVecEnvWrapper.step_async was called before reset()")
             guide_actions = self.guide_adapter.act(self._last_obs)
-            if self.guide_acting.all():
-                actions = np.array(guide_actions, dtype=np.asarray(actions).dtype, copy=True)
-            else:
-                actions = np.array(actions, copy=True)
-                actions[self.guide_acting] = guide_actions[self.guide_acting]
-        else:
-            actions = np.array(actions, copy=True)
+            actions[self.guide_acting] = guide_actions[self.guide_acting]
         self._executed_actions = actions
         self.venv.step_async(actions)
 

@@ -42,11 +42,23 @@ def _flat_modules(networks: Sequence[nn.Module]) -> list[nn.Module] | None:
                 if nested is None:
                     return None
                 layers.extend(nested)
-            elif type(module) in (nn.Linear, nn.Identity) or type(module) in _ACTIVATIONS:
+            elif type(module) is nn.Linear or type(module) in _ACTIVATIONS:
                 layers.append(module)
-            else:
+            elif type(module) is not nn.Identity:
                 return None
     return layers
+
+
+def env_actions(policy: Any, actions: np.ndarray) -> np.ndarray:
+    """
+    :param policy: an SB3 policy
+    :param actions: its deterministic actions for a batch, as its network computes them
+    :return: one action per observation, Box actions in the env's range when the policy squashes them into [-1, 1]
+    """
+    actions = actions.reshape((-1, *policy.action_space.shape))
+    if isinstance(policy.action_space, spaces.Box) and policy.squash_output:
+        return policy.unscale_action(actions)
+    return actions
 
 
 def _argmax(values: np.ndarray) -> np.ndarray:
@@ -102,7 +114,6 @@ class NumpyMlpForward:
 
     def __init__(self, policy: Any, layers: list[nn.Module], head: Layer) -> None:
         self.policy = policy
-        self.action_space = policy.action_space
         self._modules = layers
         self._parameters = [parameter for module in layers for parameter in module.parameters()]
         self._head = head
@@ -154,7 +165,4 @@ class NumpyMlpForward:
         x = np.asarray(observations, dtype=np.float32).reshape(-1, self._flat_size)
         for layer in self._layers:
             x = layer(x)
-        actions = self._head(x).reshape((-1, *self.action_space.shape))
-        if isinstance(self.action_space, spaces.Box) and self.policy.squash_output:
-            return self.policy.unscale_action(actions)
-        return actions
+        return env_actions(self.policy, self._head(x))
