@@ -7,8 +7,8 @@ trials run in Ray's workers, so their curricula are not printed as they go; the 
 each JSRL trial's curriculum ended (from its jsrl_state.json), and the report's table. Finished trials are skipped when
 the script runs again with the same ``--out`` (the storage); the report (report.md, scores.csv, curves_lock8.png,
 profiles.png) is written there. Needs the ``sweep`` extra (ray[tune], rliable, matplotlib, pandas, pyyaml).
-Run: ``python examples/sweep_lock.py [--out DIR]``, or ``--smoke`` (one seed, 300 steps per trial, 200 bootstrap
-resamples; mostly Ray's start).
+Run: ``python examples/sweep_lock.py [--out DIR] [--address HOST:PORT]`` (default: Ray embedded on this machine), or
+``--smoke`` (one seed, 300 steps per trial, 200 bootstrap resamples; mostly Ray's start).
 """
 
 import argparse
@@ -30,6 +30,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", default=None, help=f"the sweep's storage (default {CACHE / 'sweep_lock'})")
     parser.add_argument("--smoke", action="store_true", help="one seed, 300 steps per trial, in a new temporary folder")
+    parser.add_argument("--address", default=None, help="a running Ray cluster: auto or HOST:PORT (default: embedded Ray)")
     args = parser.parse_args()
     raw = yaml.safe_load(SPEC.read_text())
     if args.smoke:
@@ -42,7 +43,7 @@ def main() -> None:
     # A smoke run's spec is not the file's: its trials record no path, so their commands do not claim to reproduce it.
     spec = spec_from_dict(raw, base_dir=SPEC.parent, path=None if args.smoke else str(SPEC))
 
-    summary = run_sweep(spec, storage)
+    summary = run_sweep(spec, storage, address=args.address)
     print(f"{summary.finished} trials finished now, {summary.skipped} before, {summary.failed} failed (storage {storage})")
     for task, method, seed in spec.cells():
         text = open_storage(storage).read_text(f"{trial_key(task, method, seed)}/jsrl_state.json")

@@ -28,6 +28,16 @@ def test_random_episodes_are_stored_whole_with_their_seeds_and_reproducibly():
         assert first.storage.get_episode_metadata([index]).__next__()["seed"] == 7 + index
 
 
+def test_a_relative_datasets_path_is_written_and_read_from_where_it_points(tmp_path, monkeypatch):
+    # experiments/pointmaze.yml's header runs from the repository root with MINARI_DATASETS_PATH=runs/minari.
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", "runs/minari")
+    collect_dataset(KnownExpertEnv(), "random", 2, "test/relative-v0", seed=0, progress_bar=False)
+    assert (tmp_path / "runs/minari/test/relative-v0/data/main_data.hdf5").is_file()
+    assert load_dataset("test/relative-v0").total_episodes == 2
+    assert os.listdir(tmp_path / "runs/minari") == ["test"]  # no staging folder left behind
+
+
 def test_an_exact_number_of_transitions_cuts_the_last_episode_as_truncated():
     dataset = collect_dataset("Pendulum-v1", "random", None, "test/pendulum-v0", seed=0, n_transitions=450, progress_bar=False)
     lengths = [len(episode.rewards) for episode in dataset.iterate_episodes()]

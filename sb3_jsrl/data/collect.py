@@ -176,7 +176,8 @@ def _staging_folder() -> Iterator[str]:
     dataset is written there and moved into place only when complete, so a killed ``collect`` leaves no partial dataset
     under its id. Leftovers of killed collections on this host are removed here.
     """
-    root = datasets_root()
+    # Absolute: Minari joins a relative MINARI_DATASETS_PATH onto paths it has already made from it.
+    root = os.path.abspath(datasets_root())
     for leftover in glob.glob(os.path.join(root, f"{_STAGING_PREFIX}{socket.gethostname()}-*")):
         if not _process_alive(int(leftover.rsplit("-", 2)[-2])):
             warnings.warn(f"Removing {leftover}, the unfinished dataset of an interrupted collection")
