@@ -20,6 +20,7 @@ import torch as th
 from stable_baselines3 import DQN, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_jsrl import JSRLCallback
 from sb3_jsrl.common.guides import GuideAdapter, RandomGuide
@@ -30,18 +31,38 @@ CASES = {
 }
 
 
+def build_run(
+    algo: type[BaseAlgorithm],
+    make_env: Callable[[int | None], VecEnv],
+    kwargs: dict,
+    steps: int,
+    horizon: int | None,
+    network_guide: bool = True,
+) -> tuple[BaseAlgorithm, JSRLCallback | None]:
+    """
+    The runs this benchmark and ``overhead_instructions.py`` measure.
+
+    :param make_env: makes a vectorised env from a seed (``None``: unseeded)
+    :param horizon: the guide's horizon, or ``None`` for plain SB3 (no callback)
+    :param network_guide: an untrained model of ``algo`` as guide, else ``RandomGuide``
+    :return: the model and its JSRL callback
+    """
+    env = make_env(0)
+    model = algo("MlpPolicy", env, seed=0, **kwargs)
+    if horizon is None:
+        return model, None
+    guide = algo("MlpPolicy", make_env(None), seed=1) if network_guide else RandomGuide(env.action_space, seed=1)
+    # One guide episode at set-up (its return seeds the stage rule): the set-up is not what is measured here.
+    callback = JSRLCallback(
+        guide, eval_env=make_env(None), horizons=[horizon], eval_freq=10 * steps, n_horizon_episodes=1, verbose=0
+    )
+    return model, callback
+
+
 def steps_per_second(
     algo: type[BaseAlgorithm], env_id: str, kwargs: dict, steps: int, horizon: int | None, network_guide: bool = True
 ) -> float:
-    env = make_vec_env(env_id, seed=0)
-    model = algo("MlpPolicy", env, seed=0, **kwargs)
-    callback = None
-    if horizon is not None:
-        guide = algo("MlpPolicy", make_vec_env(env_id), seed=1) if network_guide else RandomGuide(env.action_space, seed=1)
-        # One guide episode at set-up (its return seeds the stage rule): the set-up is not what is measured here.
-        callback = JSRLCallback(
-            guide, eval_env=make_vec_env(env_id), horizons=[horizon], eval_freq=10 * steps, n_horizon_episodes=1, verbose=0
-        )
+    model, callback = build_run(algo, lambda seed: make_vec_env(env_id, seed=seed), kwargs, steps, horizon, network_guide)
     start = time.process_time()
     model.learn(steps, callback=callback)
     return steps / (time.process_time() - start)

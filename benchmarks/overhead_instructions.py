@@ -48,12 +48,10 @@ def child(kind: str, steps: int, fixed_length: int | None) -> None:
     """One ``learn`` under callgrind, counted from ``LEARNING_STARTS`` on."""
     import gymnasium as gym
     import torch as th
+    from overhead import build_run  # the runs of benchmarks/overhead.py, beside this script
     from stable_baselines3 import DQN
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
     from stable_baselines3.common.env_util import make_vec_env
-
-    from sb3_jsrl import JSRLCallback
-    from sb3_jsrl.common.guides import RandomGuide
 
     toggle = ctypes.CDLL(str(toggle_library())).toggle
 
@@ -75,21 +73,18 @@ def child(kind: str, steps: int, fixed_length: int | None) -> None:
             self.steps += 1
             return observation, reward, False, self.steps >= fixed_length, info
 
-    def make(seed: int | None = None):  # type: ignore[no-untyped-def]
+    def make(seed: int | None):  # type: ignore[no-untyped-def]
         # Inside SB3's Monitor, which would refuse a step after CartPole's own termination.
         return make_vec_env(
             lambda: FixedLength(gym.make("CartPole-v1")) if fixed_length else gym.make("CartPole-v1"), seed=seed
         )
 
     th.set_num_threads(1)
-    env = make(seed=0)
-    model = DQN("MlpPolicy", env, seed=0, learning_starts=LEARNING_STARTS)
-    callbacks: list[BaseCallback] = [StartCounting()]
-    if kind != "plain":
-        guide = RandomGuide(env.action_space, seed=1) if kind == "hH_no_network" else DQN("MlpPolicy", make(), seed=1)
-        horizon = 0 if kind == "h0" else 10**9
-        jsrl = JSRLCallback(guide, eval_env=make(), horizons=[horizon], eval_freq=10**6, n_horizon_episodes=1, verbose=0)
-        callbacks.insert(0, jsrl)
+    horizon = {"plain": None, "h0": 0}.get(kind, 10**9)
+    model, jsrl = build_run(
+        DQN, make, {"learning_starts": LEARNING_STARTS}, steps, horizon, network_guide=kind != "hH_no_network"
+    )
+    callbacks: list[BaseCallback] = [StartCounting()] if jsrl is None else [jsrl, StartCounting()]
     model.learn(steps, callback=CallbackList(callbacks))
     toggle()
     print(f"episodes {model._episode_num}")
