@@ -143,6 +143,36 @@ def test_the_trial_command_reproduces_the_curve(tmp_path: Path):
     assert states[0] == states[1]
 
 
+def test_a_seed_outside_the_grid_runs_alone_and_reports_leave_it_out(tmp_path: Path):
+    spec = tiny_spec(seeds=[0])
+    spec_file = tmp_path / "spec.yml"
+    spec_file.write_text(
+        yaml.safe_dump(
+            {
+                "name": "tiny",
+                "budget": 250,
+                "eval": {"freq": 100, "episodes": 2},
+                "seeds": [0],
+                "tasks": {"lock4": {"env": "sb3_jsrl/CombinationLock-v0", "env_kwargs": {"horizon": 4}}},
+                "methods": {"dqn": {"algo": "dqn", "hyperparams": TINY}},
+            }
+        )
+    )
+    storage = tmp_path / "runs"
+    assert (
+        main(
+            ["sweep", "trial", str(spec_file), "--task", "lock4", "--method", "dqn", "--seed", "99", "--storage", str(storage)]
+        )
+        == 0
+    )
+    result = read_result(storage, trial_key("lock4", "dqn", 99))
+    assert result is not None and result["config"]["seed"] == 99
+    report = write_report(storage, reps=50)
+    assert "0/1 trials complete" in report and "seed_99" not in report
+    with pytest.raises(ValueError, match="non-negative integer, got -1"):
+        spec.trial_config("lock4", "dqn", -1)
+
+
 def test_a_failing_trial_records_its_traceback_and_writes_no_result(tmp_path: Path):
     spec = tiny_spec(tasks={"bad": {"env": "sb3_jsrl/CombinationLock-v0", "env_kwargs": {"no_such_kwarg": 1}}})
     outcome = execute_trial(spec.trial_config("bad", "dqn", 0), str(tmp_path), "", owner="me", attempt=1)

@@ -82,15 +82,16 @@ class SweepSpec:
         """
         :param task: a task name of the spec
         :param method: a method name of the spec
-        :param seed: one of the spec's seeds
+        :param seed: a seed: one of the spec's makes a cell of its grid, another one a trial outside it (a check that
+            a cell reproduces, which reports leave out)
         :return: the JSON-safe, fully resolved config of that trial (what a worker needs, and what result.json records)
         """
         if task not in self.tasks:
             raise ValueError(f"Unknown task {task!r}; the spec has {sorted(self.tasks)}")
         if method not in self.methods:
             raise ValueError(f"Unknown method {method!r}; the spec has {sorted(self.methods)}")
-        if seed not in self.seeds:
-            raise ValueError(f"Seed {seed} is not one of the spec's seeds {list(self.seeds)}")
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ValueError(f"A trial's seed must be a non-negative integer, got {seed!r}")
         task_entry, method_entry = self.tasks[task], self.methods[method]
         # "{seed}" and the task's vars in a method's strings (a guide's noise seed, the task's dataset) are filled in
         # per trial, so one method serves every task and each cell reproduces.
