@@ -6,9 +6,11 @@ import torch as th
 
 @pytest.fixture(autouse=True)
 def _isolated(monkeypatch: pytest.MonkeyPatch, tmp_path) -> Iterator[None]:
-    """Every test writes its Minari datasets under its own tmp_path, and torch uses one thread: the tests' networks
-    are tiny, and thread contention on two cores made them up to 20x slower."""
+    """Every test writes its Minari datasets under its own tmp_path, and torch uses one thread, in the test's process
+    and in those it starts: the tests' networks are tiny, and thread contention on two cores made them up to 20x
+    slower."""
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "datasets"))
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
     threads = th.get_num_threads()
     th.set_num_threads(1)
     yield

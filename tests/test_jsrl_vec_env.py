@@ -26,6 +26,8 @@ def run(env: JSRLVecEnvWrapper, n_steps: int, on_step=None):
         t = obs[:, 0].astype(int)
         obs, _, _, infos = env.step(np.full((env.num_envs, 1), LEARNER_ACTION, dtype=np.float32))
         records.append([(t[i], info["guide_acted"], info["received_action"]) for i, info in enumerate(infos)])
+        assert env.guide_acted == any(info["guide_acted"] for info in infos)
+        np.testing.assert_array_equal(env.episode_steps, obs[:, 0].astype(int))
     return records
 
 

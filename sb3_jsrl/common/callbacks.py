@@ -171,14 +171,16 @@ class JSRLCallback(BaseCallback):
                 f"{type(self.model).__name__}.collect_rollouts does not expose `buffer_actions` to callbacks, so "
                 f"JSRLCallback cannot store the guide's actions in the replay buffer; this algorithm is not supported"
             )
+        self._steps += len(buffer_actions)
+        if not self.train_wrapper.guide_acted:
+            return
         for i, info in enumerate(self.locals["infos"]):
             if info.get("guide_acted"):
                 self._guide_steps += 1
                 action = info["executed_action"]
-                if isinstance(self.model.action_space, spaces.Box):
+                if self._box_actions:
                     action = self.model.policy.scale_action(action)
                 buffer_actions[i] = action
-        self._steps += len(buffer_actions)
 
     def _report_roll_in_episodes(self) -> None:
         """Hidden roll-in: nothing to rewrite in the buffer; episodes that ended during a roll-in reach SB3's logs."""
@@ -234,6 +236,7 @@ class JSRLCallback(BaseCallback):
             self._placement.remove(self.model)
             raise
         self._learn_start_time = self.model.start_time
+        self._box_actions = isinstance(self.model.action_space, spaces.Box)
         self._step_permit = False
         self.train_wrapper.record_with(self._permits_step)
 
@@ -360,7 +363,8 @@ class JSRLCallback(BaseCallback):
 
     def _record_horizon(self) -> None:
         # The horizons of the episodes under way: a stage change reaches each sub-env at its next episode.
-        self.logger.record("jsrl/horizon", float(np.mean(self.train_wrapper.episode_horizons)))
+        horizons = self.train_wrapper.episode_horizons.tolist()
+        self.logger.record("jsrl/horizon", sum(horizons) / len(horizons))
         self.logger.record("jsrl/stage", self.curriculum.stage)
         guide_steps = self._total_guide_steps()
         self.logger.record("jsrl/guide_steps", guide_steps)

@@ -147,7 +147,8 @@ class GuideAdapter:
         self._episode_start = np.ones(venv.num_envs, dtype=bool)
         self._check_spaces()
         # Decided once: isinstance on a runtime-checkable Protocol is slow enough to show on every guide step.
-        self._act = self._choose_act()
+        self._act, self._checked_by_construction = self._choose_act()
+        self._keeps_state = self._act == self._predict_with_state
 
     def __repr__(self) -> str:
         return f"GuideAdapter({self.guide!r})"
@@ -161,16 +162,30 @@ class GuideAdapter:
                     f"{type(self.venv).__name__} have no such method"
                 )
 
-    def _choose_act(self) -> Callable[[VecEnvObs], Any]:
+    def _choose_act(self) -> tuple[Callable[[VecEnvObs], Any], bool]:
+        """:return: the call that gives the guide's actions, and whether they are valid by construction"""
         guide = self.guide
         if isinstance(guide, EnvMethodGuide):
-            return lambda _observations: self.venv.env_method(guide.method_name)
-        forward = (NumpyMlpForward.of(guide) or PolicyForward.of(guide)) if self.deterministic else None
+            return (lambda _observations: self.venv.env_method(guide.method_name)), False
+        numpy_forward = NumpyMlpForward.of(guide) if self.deterministic else None
+        if numpy_forward is not None:
+            return numpy_forward, self._numpy_forward_actions_valid()
+        forward = PolicyForward.of(guide) if self.deterministic else None
         if forward is not None:
-            return forward
+            return forward, False
         if isinstance(guide, PredictingGuide):
-            return self._predict_with_state
-        return guide  # type: ignore[return-value]
+            return self._predict_with_state, False
+        return guide, False  # type: ignore[return-value]
+
+    def _numpy_forward_actions_valid(self) -> bool:
+        # Its argmax is one integer action per observation in [0, n): valid unless the space starts elsewhere (SB3
+        # ignores the start). Box actions are checked on every step, as they may not be finite.
+        space = self.action_space
+        if isinstance(space, spaces.Discrete):
+            return int(space.start) == 0
+        if isinstance(space, spaces.MultiDiscrete):
+            return not np.any(space.start)
+        return False
 
     def _predict_with_state(self, observations: VecEnvObs) -> Any:
         actions, self._state = self.guide.predict(  # type: ignore[union-attr]
@@ -180,6 +195,8 @@ class GuideAdapter:
 
     def reset(self, env_indices: np.ndarray | None = None) -> None:
         """Mark the episodes of these sub-envs (all by default) as new, so a recurrent guide starts from a fresh state."""
+        if not self._keeps_state:
+            return
         if env_indices is None:
             self._episode_start[:] = True
         else:
@@ -192,8 +209,9 @@ class GuideAdapter:
         :raises ValueError: for actions of the wrong shape or type, outside a Discrete space, or not finite
         """
         raw_actions = self._act(observations)
-        self._episode_start[:] = False
-        return self._validate(raw_actions)
+        if self._keeps_state:
+            self._episode_start[:] = False
+        return raw_actions if self._checked_by_construction else self._validate(raw_actions)  # type: ignore[no-any-return]
 
     def predict(
         self,

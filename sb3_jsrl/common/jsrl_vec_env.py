@@ -54,8 +54,17 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         self.rng = np.random.default_rng(seed)
         # Until the first reset, episodes under way are not ours to jump-start.
         self.episode_horizons = np.zeros(self.num_envs, dtype=np.int64)
-        self.episode_steps = np.zeros(self.num_envs, dtype=np.int64)
-        self.guide_acting = np.zeros(self.num_envs, dtype=bool)
+        # Per-step bookkeeping in Python ints, as numpy calls on arrays this small cost microseconds each
+        # (docs/benchmarks.md): a sub-env's episode step is the wrapper's step count minus the step its episode
+        # started at, and its guide acts while the step count is below its _guide_until.
+        self._step_count = 0
+        self._episode_first_steps = np.zeros(self.num_envs, dtype=np.int64)
+        self._guide_until = np.zeros(self.num_envs, dtype=np.int64)
+        # The guide steps left in the longest-guided episode under way: 0 is the learner alone, with no numpy call.
+        self._guide_steps_left = 0
+        self._learner_everywhere = _read_only(np.zeros(self.num_envs, dtype=bool))
+        self._guide_everywhere = _read_only(np.ones(self.num_envs, dtype=bool))
+        self.guide_acting = self._learner_everywhere
         self._last_obs: VecEnvObs | None = None
         self._executed_actions: np.ndarray | None = None
         self._random_horizons: list[int] | None = None
@@ -74,6 +83,21 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         """Environment steps the guide has taken through this wrapper (hidden roll-in steps included)."""
         hidden = 0 if self._hidden_roll_in is None else self._hidden_roll_in.guide_steps
         return self._visible_guide_steps + hidden
+
+    @property
+    def guide_acted(self) -> bool:
+        """Whether the guide acted in any sub-env on the last step."""
+        return self.guide_acting is not self._learner_everywhere
+
+    @property
+    def episode_steps(self) -> np.ndarray:
+        """Per sub-env, the steps its episode under way has taken (a hidden roll-in's included)."""
+        return self._step_count - self._episode_first_steps
+
+    def _update_guide_window(self) -> None:
+        """After a change of :attr:`episode_horizons` or of the episodes' first steps."""
+        self._guide_until = self._episode_first_steps + self.episode_horizons
+        self._guide_steps_left = max(0, int(self._guide_until.max(initial=0)) - self._step_count)
 
     @property
     def horizon(self) -> int:
@@ -112,7 +136,7 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         :param at_start: per sub-env, whether its episode has not taken a step yet
         """
         self._last_obs = observations
-        self.episode_steps[:] = 0
+        self._episode_first_steps[:] = self._step_count
         self.episode_horizons[:] = 0
         self._start_episodes(np.flatnonzero(at_start))
 
@@ -122,6 +146,7 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         if self._last_obs is not None and self._hidden_roll_in is None:
             unstarted = np.flatnonzero(self.episode_steps == 0)
             self.episode_horizons[unstarted] = self._next_horizons(len(unstarted))
+            self._update_guide_window()
 
     def _next_horizons(self, n: int) -> np.ndarray:
         if self._random_horizons is None:
@@ -129,9 +154,13 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         return self.rng.choice(np.asarray(self._random_horizons, dtype=np.int64), size=n)
 
     def _start_episodes(self, env_indices: np.ndarray) -> None:
-        self.episode_steps[env_indices] = 0
-        self.episode_horizons[env_indices] = self._next_horizons(len(env_indices))
+        self._episode_first_steps[env_indices] = self._step_count
+        learner_alone = self._random_horizons is None and self._horizon == 0
+        self.episode_horizons[env_indices] = 0 if learner_alone else self._next_horizons(len(env_indices))
         self.guide_adapter.reset(env_indices)
+        # With no guide step left anywhere, new episodes without one leave the window closed.
+        if not (learner_alone and self._guide_steps_left == 0):
+            self._update_guide_window()
 
     def reset(self) -> VecEnvObs:
         obs = self.venv.reset()
@@ -141,35 +170,50 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self.guide_acting = self.episode_steps < self.episode_horizons
-        guide_acts = bool(self.guide_acting.any())
-        if guide_acts and self._step_permitted is not None and not self._step_permitted():
-            # Nobody will store what the guide would execute: the episodes under way go on without it.
-            self.episode_horizons[:] = 0
-            self.guide_acting[:] = False
-            guide_acts = False
         # Copy: DummyVecEnv keeps a reference to the array, and the caller's array is its replay-buffer action.
         actions = np.array(actions, copy=True)
-        if guide_acts:
-            if self._last_obs is None:
-                raise RuntimeError("JSRLVecEnvWrapper.step_async was called before reset()")
-            guide_actions = self.guide_adapter.act(self._last_obs)
-            actions[self.guide_acting] = guide_actions[self.guide_acting]
+        self.guide_acting = self._learner_everywhere
+        if self._guide_steps_left > 0:
+            self._guide_where_it_acts(actions)
         self._executed_actions = actions
         self.venv.step_async(actions)
+
+    def _guide_where_it_acts(self, actions: np.ndarray) -> None:
+        """Write the guide's actions into ``actions`` for the sub-envs whose episodes are within their horizon."""
+        if self._step_permitted is not None and not self._step_permitted():
+            # Nobody will store what the guide would execute: the episodes under way go on without it.
+            self.episode_horizons[:] = 0
+            self._update_guide_window()
+            return
+        if self._last_obs is None:
+            raise RuntimeError("JSRLVecEnvWrapper.step_async was called before reset()")
+        guide_actions = self.guide_adapter.act(self._last_obs)
+        # One sub-env with guide steps left is a sub-env the guide acts in.
+        guide_acting = self._guide_everywhere if self.num_envs == 1 else self._step_count < self._guide_until
+        if guide_acting is self._guide_everywhere or guide_acting.all():
+            actions[:] = guide_actions
+            self.guide_acting = self._guide_everywhere
+        else:
+            actions[guide_acting] = guide_actions[guide_acting]
+            self.guide_acting = guide_acting
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
         assert self._executed_actions is not None
-        # Plain Python per sub-env: numpy scalar indexing costs more than the bookkeeping it serves.
-        for info, guide_acted, action in zip(infos, self.guide_acting.tolist(), self._executed_actions, strict=True):
+        guide_acting = self.guide_acting.tolist()
+        executed_actions = self._executed_actions
+        # By index: iterating over an array ends in an IndexError, whose message numpy formats at some cost.
+        for i, (info, guide_acted) in enumerate(zip(infos, guide_acting, strict=True)):
             info["guide_acted"] = guide_acted
-            info["executed_action"] = action
-        self.episode_steps += 1
-        self._visible_guide_steps += int(self.guide_acting.sum())
-        if dones.any():
-            self._start_episodes(np.flatnonzero(dones))
-            obs = self._roll_in(obs, np.flatnonzero(dones))
+            info["executed_action"] = executed_actions[i]
+        self._step_count += 1
+        if self._guide_steps_left > 0:
+            self._guide_steps_left -= 1
+            self._visible_guide_steps += sum(guide_acting)
+        if True in dones.tolist():
+            done_indices = np.flatnonzero(dones)
+            self._start_episodes(done_indices)
+            obs = self._roll_in(obs, done_indices)
         if self._hidden_roll_in is not None:
             for i, info in enumerate(infos):
                 if self._roll_in_episodes[i]:
@@ -184,16 +228,23 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
             return obs
         if self._step_permitted is not None and not self._step_permitted():
             self.episode_horizons[env_indices] = 0
+            self._update_guide_window()
             return obs
         obs, horizons, ended = self._hidden_roll_in.run(
             obs, env_indices, self.episode_horizons[env_indices], self._next_horizons
         )
         # The guide's steps are behind each episode: step_async sees episode_steps >= episode_horizons, the learner's.
         self.episode_horizons[env_indices] = horizons
-        self.episode_steps[env_indices] = horizons
+        self._episode_first_steps[env_indices] = self._step_count - horizons
+        self._update_guide_window()
         for i, infos in zip(env_indices.tolist(), ended, strict=True):
             self._roll_in_episodes[i] += infos
         return obs
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
 
 
 def find_jsrl_wrapper(venv: VecEnv) -> JSRLVecEnvWrapper | None:

@@ -25,9 +25,11 @@ from torch import nn
 
 Layer = Callable[[np.ndarray], np.ndarray]
 
-# In place: the input of an activation is always a fresh array made by the linear layer before it.
+# In place: the input of an activation is always a fresh array made by the linear layer before it. A float32 zero,
+# as a Python float costs a conversion on every call.
+_ZERO = np.float32(0.0)
 _ACTIVATIONS: dict[type[nn.Module], Layer] = {
-    nn.ReLU: lambda x: np.maximum(x, 0.0, out=x),
+    nn.ReLU: lambda x: np.maximum(x, _ZERO, out=x),
     nn.Tanh: lambda x: np.tanh(x, out=x),
 }
 
@@ -142,12 +144,18 @@ class NumpyMlpForward:
 
     def _copy_weights(self) -> None:
         def linear(weight: np.ndarray, bias: np.ndarray | None) -> Layer:
-            return (lambda x: x @ weight + bias) if bias is not None else (lambda x: x @ weight)
+            # ndarray.dot and an in-place add: less per-call work than the matmul ufunc and a new array for the sum.
+            def with_bias(x: np.ndarray) -> np.ndarray:
+                y = x.dot(weight)
+                y += bias
+                return y
+
+            return with_bias if bias is not None else (lambda x: x.dot(weight))
 
         layers: list[Layer] = []
         for module in self._modules:
             if isinstance(module, nn.Linear):
-                weight = module.weight.detach().cpu().numpy().T.astype(np.float32)
+                weight = np.ascontiguousarray(module.weight.detach().cpu().numpy().T, dtype=np.float32)
                 bias = None if module.bias is None else module.bias.detach().cpu().numpy().astype(np.float32)
                 layers.append(linear(weight, bias))
             elif type(module) in _ACTIVATIONS:
