@@ -1,6 +1,8 @@
 """The sweep on a real two-node Ray cluster (ray.cluster_utils.Cluster, 1 CPU per node), started once for the module."""
 
 import _thread
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -72,6 +74,18 @@ def test_two_nodes_share_a_four_trial_sweep_and_a_rerun_skips_it(cluster: str, t
     capsys.readouterr()
     assert main(["sweep", "run", str(spec_file), "--storage", str(storage), "--address", cluster, "--quiet"]) == 0
     assert "0 trials finished now, 4 before" in capsys.readouterr().out
+
+
+def test_a_sweep_without_an_address_runs_on_its_own_ray_beside_a_running_cluster(cluster: str, tmp_path: Path):
+    spec_file = tmp_path / "tiny.yml"
+    spec_file.write_text(yaml.safe_dump({**SPEC, "seeds": [0], "methods": {"dqn": SPEC["methods"]["dqn"]}}))
+    storage = tmp_path / "runs"
+    argv = ["sweep", "run", str(spec_file), "--storage", str(storage)]
+    command = f"from sb3_jsrl.cli import main; raise SystemExit(main({argv!r}))"
+    result = subprocess.run([sys.executable, "-c", command], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    record = read_result(storage, trial_key("lock4", "dqn", 0))
+    assert record is not None and record["ray_node"] not in {node["NodeID"] for node in ray.nodes()}
 
 
 def test_two_nodes_write_a_sweep_straight_to_an_object_store(cluster: str, tmp_path: Path, capsys):

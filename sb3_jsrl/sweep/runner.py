@@ -51,7 +51,9 @@ def _start_ray(ray: Any, address: str | None, runtime_env: dict[str, Any] | None
     if ray.is_initialized():
         return False
     if address is None:
+        # "local": a new instance of our own, never a cluster that happens to run on this machine (another sweep's).
         ray.init(
+            address="local",
             num_cpus=os.cpu_count(),
             include_dashboard=False,
             object_store_memory=OBJECT_STORE_BYTES,
