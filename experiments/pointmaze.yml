@@ -11,6 +11,7 @@
 # (6 tasks x 4 methods x 5 seeds, 10k online steps each) is about 12 core-hours.
 # Datasets and guides first, from the repository root (nothing is downloaded):
 #   export MINARI_DATASETS_PATH=runs/minari
+#   export OMP_NUM_THREADS=1   # torch on one thread: beside another job, two threads ran IQL's updates 10x slower here
 #   for M in medium large; do for N in 1k:1000 10k:10000 100k:100000; do
 #     sb3-jsrl pointmaze --maze $M --transitions ${N#*:} --noise 0.2 --dataset-id jsrl/pointmaze-$M/noisy-${N%:*}-v0 --seed 0
 #     sb3-jsrl iql --dataset jsrl/pointmaze-$M/noisy-${N%:*}-v0 --out runs/guides/iql_${M}_${N%:*}.zip \
