@@ -13,8 +13,10 @@
 #   export MINARI_DATASETS_PATH=runs/minari
 #   export OMP_NUM_THREADS=1   # torch on one thread: beside another job, two threads ran IQL's updates 10x slower here
 #   for M in medium large; do for N in 1k:1000 10k:10000 100k:100000; do
-#     sb3-jsrl pointmaze --maze $M --transitions ${N#*:} --noise 0.2 --dataset-id jsrl/pointmaze-$M/noisy-${N%:*}-v0 --seed 0
-#     sb3-jsrl iql --dataset jsrl/pointmaze-$M/noisy-${N%:*}-v0 --out runs/guides/iql_${M}_${N%:*}.zip \
+#     D=jsrl/pointmaze-$M/noisy-${N%:*}-v0 G=runs/guides/iql_${M}_${N%:*}.zip   # what exists is kept (a rerun resumes)
+#     [ -d "$MINARI_DATASETS_PATH/$D" ] || sb3-jsrl pointmaze --maze $M --transitions ${N#*:} --noise 0.2 \
+#       --dataset-id $D --seed 0
+#     [ -f "$G" ] || sb3-jsrl iql --dataset $D --out $G \
 #       --gradient-steps 5000 --net-arch 64 64 --seed 0 --eval-env sb3_jsrl/PointMaze-v0 --eval-env-kwargs "{\"maze\": \"$M\"}"
 #   done; done
 # then, from the same folder (dataset ids and guide paths are resolved there):
