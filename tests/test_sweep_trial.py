@@ -20,7 +20,7 @@ TINY = {"learning_starts": 50, "policy_kwargs": {"net_arch": [8]}}
 GUIDE = {"guide": "combination_lock?epsilon=0.1&seed={seed}", "eval_freq": 100, "n_eval_episodes": 2, "n_horizon_episodes": 2}
 
 
-def tiny_spec(**changes):
+def tiny_raw(**changes):
     raw = {
         "name": "tiny",
         "budget": 250,
@@ -30,7 +30,11 @@ def tiny_spec(**changes):
         "methods": {"dqn": {"algo": "dqn", "hyperparams": TINY}, "jsrl": {"algo": "dqn", "hyperparams": TINY, "jsrl": GUIDE}},
     }
     raw.update(changes)
-    return spec_from_dict(raw)
+    return raw
+
+
+def tiny_spec(**changes):
+    return spec_from_dict(tiny_raw(**changes))
 
 
 def test_a_trial_writes_its_result_model_and_curriculum(tmp_path: Path):
@@ -144,20 +148,9 @@ def test_the_trial_command_reproduces_the_curve(tmp_path: Path):
 
 
 def test_a_seed_outside_the_grid_runs_alone_and_reports_leave_it_out(tmp_path: Path):
-    spec = tiny_spec(seeds=[0])
+    raw = tiny_raw(seeds=[0])
     spec_file = tmp_path / "spec.yml"
-    spec_file.write_text(
-        yaml.safe_dump(
-            {
-                "name": "tiny",
-                "budget": 250,
-                "eval": {"freq": 100, "episodes": 2},
-                "seeds": [0],
-                "tasks": {"lock4": {"env": "sb3_jsrl/CombinationLock-v0", "env_kwargs": {"horizon": 4}}},
-                "methods": {"dqn": {"algo": "dqn", "hyperparams": TINY}},
-            }
-        )
-    )
+    spec_file.write_text(yaml.safe_dump(raw))
     storage = tmp_path / "runs"
     assert (
         main(
@@ -168,9 +161,9 @@ def test_a_seed_outside_the_grid_runs_alone_and_reports_leave_it_out(tmp_path: P
     result = read_result(storage, trial_key("lock4", "dqn", 99))
     assert result is not None and result["config"]["seed"] == 99
     report = write_report(storage, reps=50)
-    assert "0/1 trials complete" in report and "seed_99" not in report
+    assert "0/2 trials complete" in report and "seed_99" not in report
     with pytest.raises(ValueError, match="non-negative integer, got -1"):
-        spec.trial_config("lock4", "dqn", -1)
+        spec_from_dict(raw).trial_config("lock4", "dqn", -1)
 
 
 def test_a_failing_trial_records_its_traceback_and_writes_no_result(tmp_path: Path):
