@@ -4,6 +4,12 @@ import pytest
 import torch as th
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Slow tests first, so that the two xdist workers end on short tests rather than one on a long one while the other
+    waits (xdist's loadgroup sends its groups first, then the tests in this order)."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
 @pytest.fixture(autouse=True)
 def _isolated(monkeypatch: pytest.MonkeyPatch, tmp_path) -> Iterator[None]:
     """Every test writes its Minari datasets under its own tmp_path, and torch uses one thread, in the test's process

@@ -18,6 +18,7 @@ from sb3_jsrl.sweep import execute_trial, load_spec, open_storage, read_result, 
 ray = pytest.importorskip("ray")
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("ray_cluster")]
 
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 GUIDE = "combination_lock?epsilon=0.1&seed={seed}"
 TINY = {"learning_starts": 50, "policy_kwargs": {"net_arch": [8]}}
 SPEC = {
@@ -76,15 +77,17 @@ def test_two_nodes_share_a_four_trial_sweep_and_a_rerun_skips_it(cluster: str, t
     assert "0 trials finished now, 4 before" in capsys.readouterr().out
 
 
-def test_a_sweep_without_an_address_runs_on_its_own_ray_beside_a_running_cluster(cluster: str, tmp_path: Path):
-    spec_file = tmp_path / "tiny.yml"
-    spec_file.write_text(yaml.safe_dump({**SPEC, "seeds": [0], "methods": {"dqn": SPEC["methods"]["dqn"]}}))
-    storage = tmp_path / "runs"
-    argv = ["sweep", "run", str(spec_file), "--storage", str(storage)]
-    command = f"from sb3_jsrl.cli import main; raise SystemExit(main({argv!r}))"
-    result = subprocess.run([sys.executable, "-c", command], capture_output=True, text=True, timeout=300)
-    assert result.returncode == 0, result.stderr[-3000:]
-    record = read_result(storage, trial_key("lock4", "dqn", 0))
+def test_the_sweep_example_runs_on_its_own_ray_beside_a_running_cluster(cluster: str, tmp_path: Path):
+    """examples/sweep_lock.py --smoke gives no address: Ray embedded, not the cluster Ray's default would join."""
+    out = tmp_path / "out"
+    command = [sys.executable, str(EXAMPLES / "sweep_lock.py"), "--smoke", "--out", str(out)]
+    result = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, f"sweep_lock.py --smoke failed:\n{result.stdout}\n{result.stderr[-3000:]}"
+    # Its trials run in Ray's workers, whose output is not shown: it prints where each curriculum ended instead.
+    for line in ["3 trials finished now", "lock8 jsrl seed 0: curriculum at stage", "| jsrl | 1 |", "jsrl over dqn"]:
+        assert line in result.stdout, f"sweep_lock.py did not print {line!r}:\n{result.stdout}"
+    assert {"report.md", "scores.csv", "curves_lock8.png"} <= {path.name for path in out.iterdir()}
+    record = read_result(out, trial_key("lock8", "dqn", 0))
     assert record is not None and record["ray_node"] not in {node["NodeID"] for node in ray.nodes()}
 
 

@@ -15,8 +15,9 @@ from stable_baselines3 import DQN
 
 from sb3_jsrl.zoo import default_config
 
-# Each test runs the zoo in subprocesses: tens of seconds each.
-pytestmark = pytest.mark.slow
+# Each test runs the zoo in subprocesses: tens of seconds each. One xdist worker runs them all, so the module's
+# ``trained`` run is made once, not once per worker.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("zoo_cli")]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 LOCK_ID = "sb3_jsrl/CombinationLock-v0"
