@@ -1,6 +1,7 @@
 import io
 import json
 import os
+import tempfile
 import time
 from pathlib import Path
 
@@ -56,6 +57,20 @@ def test_a_trial_writes_its_result_model_and_curriculum(tmp_path: Path):
     # Finished trials are skipped, not run again.
     again = execute_trial(spec.trial_config("lock4", "jsrl", 0), str(tmp_path), "the command", owner="me")
     assert again == {"status": "skipped"}
+
+
+def test_a_trial_leaves_no_logger_folder_in_the_system_temporary_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    system_tmp = tmp_path / "system_tmp"
+    system_tmp.mkdir()
+    monkeypatch.delenv("SB3_LOGDIR")
+    monkeypatch.setattr(tempfile, "tempdir", str(system_tmp))
+    spec = tiny_spec()
+    for method in ("dqn", "jsrl"):
+        assert (
+            execute_trial(spec.trial_config("lock4", method, 0), str(tmp_path / "runs"), "", owner="me")["status"]
+            == "finished"
+        )
+    assert not list(system_tmp.glob("SB3-*"))  # torch may put its own cache there (torchinductor_<user>)
 
 
 @pytest.mark.parametrize(

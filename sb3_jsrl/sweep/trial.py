@@ -21,6 +21,7 @@ import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
@@ -172,6 +173,10 @@ def train(config: dict[str, Any], storage: Storage, key: str) -> Curve:
     # A copy: SB3 algorithms write into the dicts they are given (A2C adds its optimizer class to policy_kwargs), and
     # the config is written to result.json afterwards.
     model = algorithm_class(config["algo"])(policy, env, seed=seed, **copy.deepcopy(config["hyperparams"]))
+    if model.tensorboard_log is None and model.verbose == 0:
+        # What SB3 would configure (no output), without the empty SB3-<date> folder it makes in the system's temporary
+        # folder at every learn: a sweep would leave one per trial on every node.
+        model.set_logger(Logger(None, []))
     if config.get("offline_pretrain") is not None:
         model.learn_offline(**config["offline_pretrain"])  # type: ignore[attr-defined]
     model.learn(config["budget"], callback=CallbackList(callbacks))
