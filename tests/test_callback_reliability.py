@@ -151,7 +151,8 @@ def test_nan_guide_actions_are_refused_before_anything_is_stored():
 
 
 def test_an_env_method_guide_whose_method_the_sub_envs_lack_is_refused_when_the_wrapper_is_built():
-    venv = make_vec_env(CountingEnv, n_envs=2, vec_env_cls=SubprocVecEnv)
+    # Forked: forkserver's sub-envs would each import torch again (seconds).
+    venv = make_vec_env(CountingEnv, n_envs=2, vec_env_cls=SubprocVecEnv, vec_env_kwargs={"start_method": "fork"})
     try:
         with pytest.raises(ValueError, match=r"calls each sub-env's expert_action\(\), but the sub-envs .* have no such"):
             JSRLVecEnvWrapper(venv, EnvMethodGuide("expert_action"))

@@ -13,7 +13,9 @@ LEARNER_ACTION = -0.5
 
 
 def make_venv(lengths, vec_env_cls=DummyVecEnv, **env_kwargs):
-    return vec_env_cls([lambda length=length: CountingEnv(episode_length=length, **env_kwargs) for length in lengths])
+    env_fns = [lambda length=length: CountingEnv(episode_length=length, **env_kwargs) for length in lengths]
+    # Forked sub-envs: SB3's default, forkserver, starts each in a new interpreter that imports torch again (seconds).
+    return SubprocVecEnv(env_fns, start_method="fork") if vec_env_cls is SubprocVecEnv else vec_env_cls(env_fns)
 
 
 def run(env: JSRLVecEnvWrapper, n_steps: int, on_step=None):

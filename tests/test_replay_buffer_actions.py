@@ -80,7 +80,13 @@ def test_discrete_algorithms_store_the_raw_guide_action_and_keep_epsilon_greedy(
 
 
 def test_subproc_vec_env_one_line_use_stores_guide_actions():
-    env = make_vec_env(CountingEnv, n_envs=2, env_kwargs={"episode_length": 5}, vec_env_cls=SubprocVecEnv)
+    env = make_vec_env(
+        CountingEnv,
+        n_envs=2,
+        env_kwargs={"episode_length": 5},
+        vec_env_cls=SubprocVecEnv,
+        vec_env_kwargs={"start_method": "fork"},  # forkserver's sub-envs would each import torch again (seconds)
+    )
     model = SAC("MlpPolicy", env, learning_starts=20, buffer_size=500, batch_size=8, policy_kwargs={"net_arch": [8]})
     model.learn(60, callback=JSRLCallback(ConstantGuide(GUIDE_BOX_ACTION), eval_env=CountingEnv(), horizons=[HORIZON]))
     check_buffer(model, GUIDE_BOX_ACTION / 2, lambda executed: executed / 2)
