@@ -1,3 +1,5 @@
+import tempfile
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -45,6 +47,15 @@ def test_the_expert_reaches_the_goal(maze):
     # Measured on 50 episodes each: 100% on Medium and Large, with and without noise 0.2.
     assert success_rate(maze, 5) == 1.0
     assert success_rate(maze, 5, noise=0.2) == 1.0
+
+
+def test_making_a_maze_leaves_no_file_in_the_system_temporary_folder(tmp_path, monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    env = make_pointmaze_env("umaze")
+    env.reset(seed=0)
+    env.step(env.action_space.sample())  # the model was loaded before its file went
+    env.close()
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_random_actions_make_mixed_quality_data():

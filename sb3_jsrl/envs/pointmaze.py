@@ -3,7 +3,9 @@ so every episode is one attempt), and a privileged expert that plans through the
 follows the waypoints with a PD controller (how Minari generated its own PointMaze datasets), with noise options for
 mixed-quality data."""
 
+import tempfile
 from collections import deque
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -25,7 +27,13 @@ def make_pointmaze_env(maze: str = "medium", **kwargs: Any) -> gym.Env:
     import gymnasium_robotics
 
     gym.register_envs(gymnasium_robotics)
-    return gym.make(MAZE_ENV_IDS[maze], continuing_task=False, **kwargs)
+    env = gym.make(MAZE_ENV_IDS[maze], continuing_task=False, **kwargs)
+    # The v3 mazes write their MuJoCo XML into the system's temporary folder and never delete it (one file per env made,
+    # hundreds in a sweep); MuJoCo has loaded the model from it, so it can go.
+    xml = Path(env.unwrapped.point_env.fullpath)  # type: ignore[attr-defined]
+    if xml.parent == Path(tempfile.gettempdir()) and xml.name.startswith("ant_maze"):
+        xml.unlink(missing_ok=True)
+    return env
 
 
 def next_cells(maze_map: list[list[Any]], goal: Cell) -> dict[Cell, Cell]:
