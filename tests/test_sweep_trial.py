@@ -3,6 +3,7 @@ import json
 import os
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -299,3 +300,18 @@ def test_report_on_a_partial_sweep(tmp_path: Path):
     assert (tmp_path / "curves_lock4.png").stat().st_size > 1000 and (tmp_path / "profiles.png").is_file()
     scores = (tmp_path / "scores.csv").read_text().splitlines()
     assert scores[0] == "task,method,seed,timestep,mean_return,success_rate" and len(scores) == 1 + 16
+
+
+def test_a_task_without_results_yet_is_reported_and_plotted_without_a_warning(tmp_path: Path):
+    from sb3_jsrl.sweep.runner import record_spec
+
+    lock = {"env": "sb3_jsrl/CombinationLock-v0"}
+    spec = tiny_spec(tasks={"lock4": {**lock, "env_kwargs": {"horizon": 4}}, "lock6": {**lock, "env_kwargs": {"horizon": 6}}})
+    record_spec(spec, open_storage(tmp_path))
+    for method in ("dqn", "jsrl"):
+        _fake_result(tmp_path, "lock4", method, 0, [[100, 0.0, 0.0], [200, 1.0, 1.0]])
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message="No artists with labels")  # matplotlib's, for a legend of nothing
+        report = write_report(tmp_path, reps=50)
+    assert "2/8 trials complete" in report and "## lock6" in report and "| jsrl | 0 | - | - | - |" in report
+    assert (tmp_path / "curves_lock6.png").stat().st_size > 0

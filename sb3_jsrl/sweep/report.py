@@ -143,7 +143,8 @@ def _plot_curves(scores: Any, task: str, methods: list[str], seed: int) -> bytes
         axes.fill_between(steps, interval[method][0], interval[method][1], color=f"C{colour}", alpha=0.2)
     axes.set(xlabel="environment steps", ylabel="IQM return, learner alone", title=f"{task}: IQM, 95% CI")
     axes.grid(alpha=0.3)
-    axes.legend()
+    if axes.lines:  # a task of a partial sweep may have no curve yet
+        axes.legend()
     figure.tight_layout()
     return _png(figure)
 
