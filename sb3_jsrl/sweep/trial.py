@@ -209,7 +209,7 @@ def versions() -> dict[str, str | None]:
     return found
 
 
-@functools.cache  # the code a reused worker runs is what it imported at its first trial
+@functools.cache  # the code a reused worker runs is what it imported when it started (warm_up)
 def git_commit() -> str | None:
     """:return: the commit of the sb3-jsrl checkout being run (``+dirty`` if it has changes), ``None`` if installed"""
     root = Path(__file__).resolve().parents[2]
@@ -232,6 +232,7 @@ def warm_up() -> int:
 
     :return: the worker's process id
     """
+    git_commit()  # the checkout this worker imported, cached for all its trials
     return os.getpid()
 
 
@@ -272,6 +273,8 @@ def execute_trial(config: dict[str, Any], storage: str, command: str, owner: str
         if read_result(store, key) is not None:
             return {"status": "skipped"}
         th.set_num_threads(max(1, int(config["resources"]["cpu"])))
+        # Before training: the checkout may move on while the trial runs, and the record is of the code that ran.
+        code = {"versions": dict(versions()), "git_commit": git_commit()}
         start = time.perf_counter()
         try:
             curve = busy(config) if config["trial_kind"] == "busy" else train(config, store, key)
@@ -286,8 +289,7 @@ def execute_trial(config: dict[str, Any], storage: str, command: str, owner: str
             "seed": config["seed"],
             "command": command,
             "config": config,
-            "versions": dict(versions()),
-            "git_commit": git_commit(),
+            **code,
             "host": socket.gethostname(),
             "ray_node": _ray_node(),
             "wall_time_s": time.perf_counter() - start,
