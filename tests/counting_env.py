@@ -6,6 +6,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+# SubprocVecEnv's keyword arguments for sub-envs of these envs: forked, since they need nothing but this module, where
+# SB3's default (forkserver) starts each in a new interpreter that imports torch again (seconds per test).
+FORKED = {"start_method": "fork"}
+
 
 class CountingEnv(gym.Env):
     """

@@ -6,7 +6,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
-from counting_env import ConstantGuide, CountingEnv
+from counting_env import FORKED, ConstantGuide, CountingEnv
 from sb3_contrib import QRDQN
 from stable_baselines3 import DQN, SAC, TD3
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
@@ -151,8 +151,7 @@ def test_nan_guide_actions_are_refused_before_anything_is_stored():
 
 
 def test_an_env_method_guide_whose_method_the_sub_envs_lack_is_refused_when_the_wrapper_is_built():
-    # Forked: forkserver's sub-envs would each import torch again (seconds).
-    venv = make_vec_env(CountingEnv, n_envs=2, vec_env_cls=SubprocVecEnv, vec_env_kwargs={"start_method": "fork"})
+    venv = make_vec_env(CountingEnv, n_envs=2, vec_env_cls=SubprocVecEnv, vec_env_kwargs=FORKED)
     try:
         with pytest.raises(ValueError, match=r"calls each sub-env's expert_action\(\), but the sub-envs .* have no such"):
             JSRLVecEnvWrapper(venv, EnvMethodGuide("expert_action"))

@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from counting_env import ConstantGuide, CountingEnv
+from counting_env import FORKED, ConstantGuide, CountingEnv
 from gymnasium import spaces
 from sb3_contrib import RecurrentPPO
 from stable_baselines3 import DQN
@@ -14,8 +14,7 @@ LEARNER_ACTION = -0.5
 
 def make_venv(lengths, vec_env_cls=DummyVecEnv, **env_kwargs):
     env_fns = [lambda length=length: CountingEnv(episode_length=length, **env_kwargs) for length in lengths]
-    # Forked sub-envs: SB3's default, forkserver, starts each in a new interpreter that imports torch again (seconds).
-    return SubprocVecEnv(env_fns, start_method="fork") if vec_env_cls is SubprocVecEnv else vec_env_cls(env_fns)
+    return SubprocVecEnv(env_fns, **FORKED) if vec_env_cls is SubprocVecEnv else vec_env_cls(env_fns)
 
 
 def run(env: JSRLVecEnvWrapper, n_steps: int, on_step=None):

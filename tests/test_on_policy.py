@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch as th
-from counting_env import ConstantGuide, CountingEnv, MaskedCountingEnv
+from counting_env import FORKED, ConstantGuide, CountingEnv, MaskedCountingEnv
 from sb3_contrib import MaskablePPO, RecurrentPPO
 from stable_baselines3 import A2C, DQN, PPO
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
@@ -111,7 +111,7 @@ def test_ppo_buffer_holds_only_learner_steps_and_the_guide_acts_h_times_per_epis
         seed=0,
         env_kwargs={"episode_length": LENGTH},
         vec_env_cls=vec_env_cls,
-        vec_env_kwargs={"start_method": "fork"} if vec_env_cls is SubprocVecEnv else None,
+        vec_env_kwargs=FORKED if vec_env_cls is SubprocVecEnv else None,
     )
     model = PPO("MlpPolicy", env, n_steps=16, batch_size=32, n_epochs=2, policy_kwargs={"net_arch": [8]}, seed=0)
     model.set_logger(configure(str(tmp_path), ["csv"]))

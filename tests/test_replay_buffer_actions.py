@@ -3,7 +3,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-from counting_env import ConstantGuide, CountingEnv
+from counting_env import FORKED, ConstantGuide, CountingEnv
 from gymnasium import spaces
 from sb3_contrib import QRDQN, TQC, CrossQ
 from stable_baselines3 import DDPG, DQN, SAC, TD3, HerReplayBuffer
@@ -81,11 +81,7 @@ def test_discrete_algorithms_store_the_raw_guide_action_and_keep_epsilon_greedy(
 
 def test_subproc_vec_env_one_line_use_stores_guide_actions():
     env = make_vec_env(
-        CountingEnv,
-        n_envs=2,
-        env_kwargs={"episode_length": 5},
-        vec_env_cls=SubprocVecEnv,
-        vec_env_kwargs={"start_method": "fork"},  # forkserver's sub-envs would each import torch again (seconds)
+        CountingEnv, n_envs=2, env_kwargs={"episode_length": 5}, vec_env_cls=SubprocVecEnv, vec_env_kwargs=FORKED
     )
     model = SAC("MlpPolicy", env, learning_starts=20, buffer_size=500, batch_size=8, policy_kwargs={"net_arch": [8]})
     model.learn(60, callback=JSRLCallback(ConstantGuide(GUIDE_BOX_ACTION), eval_env=CountingEnv(), horizons=[HORIZON]))
