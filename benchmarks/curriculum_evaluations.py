@@ -11,14 +11,18 @@ Markdown table (one row per evaluation step: the stage and both scores, per seed
 import argparse
 import json
 from pathlib import Path
+from typing import Any
+
+from sb3_jsrl.sweep.storage import RESULT, open_storage, read_result
 
 
-def seed_rows(trial: Path) -> tuple[int, dict[int, tuple[int, float]], dict[int, float], int, int]:
+def seed_rows(trial: Path, result: dict[str, Any]) -> tuple[int, dict[int, tuple[int, float]], dict[int, float], int, int]:
     """
+    :param trial: the trial's folder
+    :param result: its complete result.json
     :return: the seed, timestep -> (stage, combined policy's mean return), timestep -> the learner's success rate
         alone (its mean return when the env reports no success), the last stage and the number of stages
     """
-    result = json.loads((trial / "result.json").read_text())
     state = json.loads((trial / "jsrl_state.json").read_text())
     if not state or "curriculum" not in state:
         raise ValueError(f"{trial} has no curriculum in jsrl_state.json (a JSRL-Random or non-JSRL method?)")
@@ -34,11 +38,13 @@ def main() -> None:
     parser.add_argument("--task", required=True)
     parser.add_argument("--method", required=True)
     args = parser.parse_args()
-    cell = args.storage / "trials" / args.task / args.method
-    trials = sorted((t for t in cell.glob("seed_*") if (t / "result.json").is_file()), key=lambda t: int(t.name[5:]))
-    if not trials:
-        raise SystemExit(f"no finished trial in {cell}")
-    seeds = [seed_rows(trial) for trial in trials]
+    store = open_storage(args.storage)
+    cell = f"trials/{args.task}/{args.method}"
+    keys = [key.rsplit("/", 1)[0] for key in store.find(cell, RESULT)]
+    finished = [(key, result) for key in keys if (result := read_result(store, key)) is not None]
+    if not finished:
+        raise SystemExit(f"no finished trial in {store.locate(cell)}")
+    seeds = sorted((seed_rows(Path(store.locate(key)), result) for key, result in finished), key=lambda row: row[0])
     print("| step | " + " | ".join(f"seed {seed}: stage, pair, alone" for seed, *_ in seeds) + " |")
     print("|---" * (len(seeds) + 1) + "|")
     for step in sorted(set().union(*(combined for _, combined, *_ in seeds))):

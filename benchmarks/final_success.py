@@ -14,16 +14,15 @@ import argparse
 import json
 import math
 from pathlib import Path
+from typing import Any
 
-import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv
 
 import sb3_jsrl  # noqa: F401  (registers the package's envs)
 from sb3_jsrl.common.evaluation import evaluate_with_success
 from sb3_jsrl.common.model_loading import load_model
-from sb3_jsrl.sweep.trial import algorithm_class
+from sb3_jsrl.sweep.storage import RESULT, open_storage, read_result
+from sb3_jsrl.sweep.trial import _single_env, algorithm_class
 
 EVAL_SEED_OFFSET = 30_000
 
@@ -35,12 +34,14 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     return centre - half, centre + half
 
 
-def final_success(trial: Path, n_episodes: int) -> tuple[int, float, int]:
-    """:return: the trial's seed, its last success rate in the sweep, and its successes in ``n_episodes`` new episodes"""
-    result = json.loads((trial / "result.json").read_text())
+def final_success(trial: Path, result: dict[str, Any], n_episodes: int) -> tuple[int, float, int]:
+    """
+    :param trial: the trial's folder
+    :param result: its complete result.json
+    :return: the trial's seed, its last success rate in the sweep, and its successes in ``n_episodes`` new episodes
+    """
     config = result["config"]
-    env = DummyVecEnv([lambda: Monitor(gym.make(config["env"], **config["env_kwargs"]))])
-    env.seed(config["seed"] + EVAL_SEED_OFFSET)
+    env = _single_env(config, config["seed"] + EVAL_SEED_OFFSET)
     model = load_model(algorithm_class(config["algo"]), trial / "model.zip", env=env, device="cpu")
     _, successes = evaluate_with_success(model, env, n_episodes)
     env.close()
@@ -61,11 +62,11 @@ def main() -> None:
     print("|---|---|---|---|")
     rates: dict[bool, list[float]] = {True: [], False: []}
     for storage in args.storages:
-        cell = storage / "trials" / args.task / args.method
-        for trial in sorted(cell.glob("seed_*"), key=lambda path: int(path.name.removeprefix("seed_"))):
-            if not (trial / "result.json").is_file():
-                continue
-            seed, last, successes = final_success(trial, args.episodes)
+        store = open_storage(storage)
+        keys = [key.rsplit("/", 1)[0] for key in store.find(f"trials/{args.task}/{args.method}", RESULT)]
+        finished = [(key, result) for key in keys if (result := read_result(store, key)) is not None]
+        for key, result in sorted(finished, key=lambda item: item[1]["seed"]):
+            seed, last, successes = final_success(Path(store.locate(key)), result, args.episodes)
             low, high = wilson_interval(successes, args.episodes)
             in_grid = storage == args.storages[0] and seed in grid_seeds
             rate = successes / args.episodes
