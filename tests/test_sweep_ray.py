@@ -1,6 +1,7 @@
 """The sweep on a real two-node Ray cluster (ray.cluster_utils.Cluster, 1 CPU per node), started once for the module."""
 
 import _thread
+import signal
 import subprocess
 import sys
 import threading
@@ -122,6 +123,20 @@ def test_a_failing_trial_is_retried_recorded_and_does_not_stop_the_sweep(cluster
     assert read_result(storage, trial_key("lock4", "dqn", 0)) is not None
 
 
+@pytest.fixture
+def ctrl_c_raises() -> Iterator[None]:
+    """
+    SIGINT handled as in a terminal. A process started in the background (``cmd &``, ``nohup``, some CI runners)
+    inherits "ignore SIGINT", Python keeps it, and ``_thread.interrupt_main()`` then does nothing.
+    """
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@pytest.mark.usefixtures("ctrl_c_raises")
 def test_ctrl_c_loses_only_the_trials_in_flight_and_the_next_run_continues(cluster: str, tmp_path: Path):
     storage = tmp_path / "runs"
     busy = {**SPEC, "seeds": [0, 1, 2], "methods": {"loop": {"algo": "dqn"}}, "trial_kind": "busy", "busy_seconds": 4}
