@@ -302,6 +302,22 @@ def test_report_on_a_partial_sweep(tmp_path: Path):
     assert scores[0] == "task,method,seed,timestep,mean_return,success_rate" and len(scores) == 1 + 16
 
 
+def test_a_report_made_again_has_the_same_intervals_and_leaves_numpys_global_rng_alone(tmp_path: Path):
+    """rliable resamples with numpy's global RNG: the report seeds it for its bootstraps and gives the caller's back."""
+    from sb3_jsrl.sweep.runner import record_spec
+
+    record_spec(tiny_spec(seeds=[0, 1, 2, 3, 4]), open_storage(tmp_path))
+    for seed, (low, high) in enumerate([(0.3, 0.5), (0.2, 0.6), (0.4, 0.9), (0.1, 0.3), (0.5, 0.7)]):
+        _fake_result(tmp_path, "lock4", "jsrl", seed, [[100, low, low], [200, high, high]])
+        _fake_result(tmp_path, "lock4", "dqn", seed, [[100, low / 2, low / 2], [200, low, low]])
+    reports = []
+    for global_seed in (0, 4):  # two global states under which rliable's own intervals differ
+        np.random.seed(global_seed)
+        reports.append(write_report(tmp_path, reps=300))
+        assert np.random.randint(1 << 30) == np.random.RandomState(global_seed).randint(1 << 30)
+    assert reports[0] == reports[1]
+
+
 def test_a_task_without_results_yet_is_reported_and_plotted_without_a_warning(tmp_path: Path):
     from sb3_jsrl.sweep.runner import record_spec
 

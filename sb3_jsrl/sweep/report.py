@@ -1,10 +1,12 @@
 """``sb3-jsrl sweep report``: rliable's IQM with stratified bootstrap CIs, probability of improvement, performance
 profiles and learning curves of a sweep's results, as report.md, scores.csv and PNGs in the sweep's storage."""
 
+import contextlib
 import io
 import json
 import shlex
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +47,29 @@ def load_scores(storage: str | Path | Storage) -> Any:
     return pd.DataFrame(rows, columns=columns)
 
 
+@contextlib.contextmanager
+def _seeded_global_rng(seed: int) -> Iterator[None]:
+    """
+    Seed numpy's global RNG for the block and give the caller's state back after it: rliable's stratified bootstraps
+    draw their resamples with ``np.random.choice``, not from the ``random_state`` they are given, so without this an
+    interval changed from one report to the next.
+    """
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
+
+
+def _interval_estimates(scores: dict[str, Any], statistic: Any, reps: int, seed: int) -> tuple[Any, Any]:
+    """:return: rliable's ``get_interval_estimates`` of ``scores``, the same in every report"""
+    from rliable import library  # type: ignore[import-untyped]
+
+    with _seeded_global_rng(seed):
+        return library.get_interval_estimates(scores, statistic, reps=reps, random_state=np.random.RandomState(seed))
+
+
 def _iqm(scores: np.ndarray) -> np.ndarray:
     from rliable import metrics  # type: ignore[import-untyped]
 
@@ -53,19 +78,15 @@ def _iqm(scores: np.ndarray) -> np.ndarray:
 
 def _interval(scores: np.ndarray, reps: int, seed: int) -> tuple[float, float, float]:
     """:return: IQM and its 95% stratified bootstrap CI of ``scores`` (runs x tasks)"""
-    from rliable import library
-
-    point, interval = library.get_interval_estimates({"x": scores}, _iqm, reps=reps, random_state=np.random.RandomState(seed))
+    point, interval = _interval_estimates({"x": scores}, _iqm, reps, seed)
     return float(point["x"][0]), float(interval["x"][0, 0]), float(interval["x"][1, 0])
 
 
 def _improvement(x: np.ndarray, y: np.ndarray, reps: int, seed: int) -> tuple[float, float, float]:
     """:return: P(X > Y) and its CI for paired runs x tasks arrays"""
-    from rliable import library, metrics
+    from rliable import metrics
 
-    point, interval = library.get_interval_estimates(
-        {"p": (x, y)}, metrics.probability_of_improvement, reps=reps, random_state=np.random.RandomState(seed)
-    )
+    point, interval = _interval_estimates({"p": (x, y)}, metrics.probability_of_improvement, reps, seed)
     low, high = np.ravel(interval["p"])
     return float(point["p"]), float(low), float(high)
 
@@ -118,7 +139,6 @@ def _plot_curves(scores: Any, task: str, methods: list[str], seed: int) -> bytes
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from rliable import library
     from scipy.stats import trim_mean
 
     figure, axes = plt.subplots(figsize=(6, 3.5), dpi=100)
@@ -135,9 +155,7 @@ def _plot_curves(scores: Any, task: str, methods: list[str], seed: int) -> bytes
             # rliable's aggregate_iqm (a 25% trimmed mean over runs x tasks) at every step in one call, not one per step.
             return trim_mean(values.reshape(-1, values.shape[-1]), proportiontocut=0.25, axis=0)
 
-        point, interval = library.get_interval_estimates(
-            {method: data}, iqm_per_step, reps=_CURVE_REPS, random_state=np.random.RandomState(seed)
-        )
+        point, interval = _interval_estimates({method: data}, iqm_per_step, _CURVE_REPS, seed)
         steps = curves.columns.to_numpy()
         axes.plot(steps, point[method], color=f"C{colour}", label=f"{method} (n={curves.shape[0]})")
         axes.fill_between(steps, interval[method][0], interval[method][1], color=f"C{colour}", alpha=0.2)
@@ -167,7 +185,8 @@ def _plot_profiles(normalised: Any, methods: list[str], tasks: list[str], reps: 
     if not score_dict:
         return b"", []
     taus = np.linspace(0.0, 1.0, _PROFILE_TAUS)
-    profiles, cis = library.create_performance_profile(score_dict, taus, reps=reps)
+    with _seeded_global_rng(0):
+        profiles, cis = library.create_performance_profile(score_dict, taus, reps=reps)
     colours = {method: f"C{index}" for index, method in enumerate(score_dict)}
     figure, axes = plt.subplots(figsize=(6.5, 4), dpi=100)
     plot_utils.plot_performance_profiles(
