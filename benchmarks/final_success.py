@@ -96,21 +96,26 @@ def cell_table(rows: list[dict[str, Any]], episodes: int) -> list[str]:
     return lines
 
 
-def summary_table(cells: dict[tuple[str, str], list[dict[str, Any]]], episodes: int, reps: int) -> list[str]:
-    """:return: every cell's IQM [95% stratified bootstrap CI] over its grid seeds, the sweep's and the re-evaluation's"""
+def summary_table(
+    cells: dict[tuple[str, str], list[dict[str, Any]]], methods: list[str], episodes: int, reps: int
+) -> list[str]:
+    """
+    :param methods: the sweep's methods: a method's bootstrap is seeded with its index, as in the sweep's report, so the
+        sweep column repeats the report's intervals
+    :return: every cell's IQM [95% stratified bootstrap CI] over its grid seeds, the sweep's and the re-evaluation's
+    """
     lines = [
         f"| task | method | seeds | sweep's last evaluation: IQM [95% CI] | {episodes} new episodes: IQM [95% CI] |",
         "|---|---|---|---|---|",
     ]
     for (task, method), rows in cells.items():
-        grid = [row for row in rows if row["in_grid"]]
+        grid = sorted((row for row in rows if row["in_grid"]), key=lambda row: row["seed"])
         if not grid:
             continue
-        last = np.array([[row["sweep_last"]] for row in grid])
-        new = np.array([[row["successes"] / episodes] for row in grid])
-        lines.append(
-            f"| {task} | {method} | {len(grid)} | {_format(_interval(last, reps, 0))} | {_format(_interval(new, reps, 0))} |"
-        )
+        index = methods.index(method)
+        last = _interval(np.array([[row["sweep_last"]] for row in grid]), reps, index)
+        new = _interval(np.array([[row["successes"] / episodes] for row in grid]), reps, index)
+        lines.append(f"| {task} | {method} | {len(grid)} | {_format(last)} | {_format(new)} |")
     return lines
 
 
@@ -146,7 +151,7 @@ def main() -> None:
     for (task, method), cell_rows in cells.items():
         print(f"\n### {task} / {method}\n")
         print("\n".join(cell_table(cell_rows, args.episodes)))
-    print("\n" + "\n".join(summary_table(cells, args.episodes, args.reps)))
+    print("\n" + "\n".join(summary_table(cells, list(sweep["methods"]), args.episodes, args.reps)))
 
 
 if __name__ == "__main__":

@@ -318,6 +318,20 @@ def test_a_report_made_again_has_the_same_intervals_and_leaves_numpys_global_rng
     assert reports[0] == reports[1]
 
 
+def test_a_cells_intervals_do_not_depend_on_the_order_of_its_trials_rows(tmp_path: Path):
+    """A bootstrap's resamples depend on the order of its data: the report takes a cell's seeds in seed order."""
+    from sb3_jsrl.sweep.report import _task_section, load_scores, trial_scores
+
+    for seed, (low, high) in enumerate([(0.3, 0.5), (0.2, 0.6), (0.4, 0.9), (0.1, 0.3), (0.5, 0.7)]):
+        _fake_result(tmp_path, "lock4", "jsrl", seed, [[100, low, low], [200, high, high]])
+        _fake_result(tmp_path, "lock4", "dqn", seed, [[100, low / 2, low / 2], [200, low, low]])
+    scores = load_scores(tmp_path)
+    shuffled = scores.sample(frac=1.0, random_state=3)
+    bases = {"dqn": None, "jsrl": "dqn"}
+    sections = [_task_section(trial_scores(table), "lock4", ["dqn", "jsrl"], bases, 300) for table in (scores, shuffled)]
+    assert sections[0] == sections[1]
+
+
 def test_a_task_without_results_yet_is_reported_and_plotted_without_a_warning(tmp_path: Path):
     from sb3_jsrl.sweep.runner import record_spec
 

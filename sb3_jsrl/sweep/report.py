@@ -121,7 +121,8 @@ def _normalised(table: Any, sweep: dict[str, Any]) -> Any:
 
 
 def _by_seed(table: Any, task: str, method: str, column: str) -> dict[int, float]:
-    rows = table[(table["task"] == task) & (table["method"] == method)]
+    """:return: ``column`` of a cell's trials in seed order (a bootstrap's resamples depend on the order of its data)"""
+    rows = table[(table["task"] == task) & (table["method"] == method)].sort_values("seed")
     return dict(zip(rows["seed"].astype(int), rows[column].astype(float), strict=True))
 
 
