@@ -72,6 +72,11 @@ def test_a_trial_leaves_no_logger_folder_in_the_system_temporary_folder(tmp_path
             == "finished"
         )
     assert not list(system_tmp.glob("SB3-*"))  # torch may put its own cache there (torchinductor_<user>)
+    # The curriculum is saved for the JSRL method only, as result.json says.
+    for method, state in (("dqn", None), ("jsrl", "jsrl_state.json")):
+        directory = Path(trial_dir(tmp_path / "runs", "lock4", method, 0))
+        assert json.loads((directory / "result.json").read_text())["jsrl_state"] == state
+        assert (directory / "jsrl_state.json").exists() == (state is not None)
 
 
 @pytest.mark.parametrize(

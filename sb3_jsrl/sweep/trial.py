@@ -149,7 +149,7 @@ def _single_env(config: dict[str, Any], seed: int) -> VecEnv:
 
 def train(config: dict[str, Any], storage: Storage, key: str) -> Curve:
     """
-    Train one trial and save its model (``model.zip``) and ``jsrl_state.json`` into its folder.
+    Train one trial and save its model (``model.zip``) and, for a JSRL method, ``jsrl_state.json`` into its folder.
 
     :param config: a resolved trial config (:meth:`SweepSpec.trial_config`)
     :param storage: the sweep's storage
@@ -185,7 +185,8 @@ def train(config: dict[str, Any], storage: Storage, key: str) -> Curve:
     with tempfile.TemporaryDirectory() as local:
         model.save(Path(local, "model.zip"))
         storage.write(f"{key}/model.zip", Path(local, "model.zip").read_bytes())
-    storage.write(f"{key}/jsrl_state.json", json.dumps(getattr(model, "jsrl_state", None), indent=1))
+    if jsrl is not None:
+        storage.write(f"{key}/jsrl_state.json", json.dumps(model.jsrl_state, indent=1))  # type: ignore[attr-defined]
     return evaluation.curve
 
 
