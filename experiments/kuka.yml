@@ -30,8 +30,10 @@ methods:
     policy: CnnPolicy
     hyperparams: {buffer_size: 100000, learning_starts: 1000, train_freq: 4, target_update_interval: 1000,
                   exploration_fraction: 0.1, exploration_final_eps: 0.05}
+  # The guide's 100 episodes (the paper's) set H1 and the first stage target: on 20, a 0.26 guide measured 0.35, a
+  # target the pair could not reach (docs/reproduction.md); 100 episodes of ~10 steps cost seconds.
   jsrl_20: {<<: *dqn, jsrl: &jsrl {guide: "bc:runs/guides/kuka_grasp_bc_20.pt", eval_freq: 5000, n_eval_episodes: 20,
-                                   n_horizon_episodes: 20}}
+                                   n_horizon_episodes: 100}}
   jsrl_random_20: {<<: *dqn, jsrl: {<<: *jsrl, strategy: random}}
   jsrl_200: {<<: *dqn, jsrl: &jsrl200 {<<: *jsrl, guide: "bc:runs/guides/kuka_grasp_bc_200.pt"}}
   jsrl_random_200: {<<: *dqn, jsrl: {<<: *jsrl200, strategy: random}}
