@@ -307,14 +307,19 @@ def test_report_on_a_partial_sweep(tmp_path: Path):
     assert scores[0] == "task,method,seed,timestep,mean_return,success_rate" and len(scores) == 1 + 16
 
 
+def _fake_five_seeds(storage: Path) -> None:
+    """Five seeds of lock4 with different scores, jsrl above dqn: what a bootstrap can resample differently."""
+    for seed, (low, high) in enumerate([(0.3, 0.5), (0.2, 0.6), (0.4, 0.9), (0.1, 0.3), (0.5, 0.7)]):
+        _fake_result(storage, "lock4", "jsrl", seed, [[100, low, low], [200, high, high]])
+        _fake_result(storage, "lock4", "dqn", seed, [[100, low / 2, low / 2], [200, low, low]])
+
+
 def test_a_report_made_again_has_the_same_intervals_and_leaves_numpys_global_rng_alone(tmp_path: Path):
     """rliable resamples with numpy's global RNG: the report seeds it for its bootstraps and gives the caller's back."""
     from sb3_jsrl.sweep.runner import record_spec
 
     record_spec(tiny_spec(seeds=[0, 1, 2, 3, 4]), open_storage(tmp_path))
-    for seed, (low, high) in enumerate([(0.3, 0.5), (0.2, 0.6), (0.4, 0.9), (0.1, 0.3), (0.5, 0.7)]):
-        _fake_result(tmp_path, "lock4", "jsrl", seed, [[100, low, low], [200, high, high]])
-        _fake_result(tmp_path, "lock4", "dqn", seed, [[100, low / 2, low / 2], [200, low, low]])
+    _fake_five_seeds(tmp_path)
     reports = []
     for global_seed in (0, 4):  # two global states under which rliable's own intervals differ
         np.random.seed(global_seed)
@@ -327,9 +332,7 @@ def test_a_cells_intervals_do_not_depend_on_the_order_of_its_trials_rows(tmp_pat
     """A bootstrap's resamples depend on the order of its data: the report takes a cell's seeds in seed order."""
     from sb3_jsrl.sweep.report import _task_section, load_scores, trial_scores
 
-    for seed, (low, high) in enumerate([(0.3, 0.5), (0.2, 0.6), (0.4, 0.9), (0.1, 0.3), (0.5, 0.7)]):
-        _fake_result(tmp_path, "lock4", "jsrl", seed, [[100, low, low], [200, high, high]])
-        _fake_result(tmp_path, "lock4", "dqn", seed, [[100, low / 2, low / 2], [200, low, low]])
+    _fake_five_seeds(tmp_path)
     scores = load_scores(tmp_path)
     shuffled = scores.sample(frac=1.0, random_state=3)
     bases = {"dqn": None, "jsrl": "dqn"}
