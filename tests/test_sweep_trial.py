@@ -353,3 +353,42 @@ def test_a_task_without_results_yet_is_reported_and_plotted_without_a_warning(tm
         report = write_report(tmp_path, reps=50)
     assert "2/8 trials complete" in report and "## lock6" in report and "| jsrl | 0 | - | - | - |" in report
     assert (tmp_path / "curves_lock6.png").stat().st_size > 0
+
+
+def test_a_report_adds_the_trials_of_an_earlier_scores_file_that_the_storage_does_not_hold(tmp_path: Path):
+    """A storage lost after its report: the report of the trials run since, with the earlier ones, is the whole one."""
+    from sb3_jsrl.sweep.runner import record_spec
+
+    whole, lost, since = tmp_path / "whole", tmp_path / "lost", tmp_path / "since"
+    for storage in (whole, lost, since):
+        record_spec(tiny_spec(seeds=[0, 1, 2, 3, 4]), open_storage(storage))
+    rerun = [[100, 0.0, 0.0], [200, 0.9, 0.9]]  # dqn seed 0, run again since: the storage's run wins over the file's
+    for seed, (low, high) in enumerate([(0.3, 0.5), (0.2, 0.6), (0.4, 0.9), (0.1, 0.3), (0.5, 0.7)]):
+        dqn = [[100, low / 2, low / 2], [200, low, low]]
+        for storage in (whole, lost if seed < 3 else since):
+            _fake_result(storage, "lock4", "jsrl", seed, [[100, low, low], [200, high, high]])
+            _fake_result(storage, "lock4", "dqn", seed, rerun if storage == whole and seed == 0 else dqn)
+    _fake_result(since, "lock4", "dqn", 0, rerun)
+    write_report(lost, reps=200)
+    expected = write_report(whole, reps=200)
+    assert main(["sweep", "report", str(since), "--reps", "200", "--earlier", str(lost / "scores.csv")]) == 0
+    report = (since / "report.md").read_text()
+    assert f"Trials this storage does not hold, from earlier reports' scores: 5 from {lost / 'scores.csv'}." in report
+    assert f"this report: `sb3-jsrl sweep report {since} --earlier {lost / 'scores.csv'}`" in report
+    assert "10/10 trials complete" in report
+    assert report.split("## lock4", 1)[1] == expected.split("## lock4", 1)[1]
+    assert sorted((since / "scores.csv").read_text().splitlines()) == sorted((whole / "scores.csv").read_text().splitlines())
+
+
+def test_an_earlier_scores_file_of_another_sweep_or_format_is_refused(tmp_path: Path):
+    from sb3_jsrl.sweep.runner import record_spec
+
+    record_spec(tiny_spec(), open_storage(tmp_path))
+    other = tmp_path / "other.csv"
+    other.write_text("task,method,seed,timestep,mean_return,success_rate\nlock6,dqn,0,100,0.0,0.0\n")
+    with pytest.raises(ValueError, match=r"other.csv has tasks \['lock6'\] that sweep 'tiny' does not have: \['lock4'\]"):
+        write_report(tmp_path, reps=50, earlier=[other])
+    other.write_text("task,method,seed,timestep,mean_return\nlock4,dqn,0,100,0.0\n")
+    with pytest.raises(ValueError, match=r"other.csv has the columns .* expected a sweep report's"):
+        write_report(tmp_path, reps=50, earlier=[other])
+    assert not (tmp_path / "report.md").exists()

@@ -47,6 +47,14 @@ def add_sweep_subcommand(subparsers: Any) -> None:
     report = commands.add_parser("report", help="IQM, bootstrap CIs, profiles and curves of a sweep's results")
     report.add_argument("storage", help="the sweep's results folder or object-store URI")
     report.add_argument("--reps", type=_positive, default=2000, help="bootstrap resamples (default 2000)")
+    report.add_argument(
+        "--earlier",
+        action="append",
+        default=[],
+        metavar="SCORES_CSV",
+        help="scores.csv of an earlier report of this sweep (a storage that is gone or elsewhere): its trials that the "
+        "storage does not hold are reported too; repeatable",
+    )
     report.set_defaults(run=_report)
 
 
@@ -102,4 +110,4 @@ def _trial(args: argparse.Namespace) -> None:
 def _report(args: argparse.Namespace) -> None:
     from sb3_jsrl.sweep.report import write_report
 
-    print(write_report(args.storage, reps=args.reps))
+    print(write_report(args.storage, reps=args.reps, earlier=args.earlier))

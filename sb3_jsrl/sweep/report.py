@@ -6,7 +6,7 @@ import io
 import json
 import shlex
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +14,7 @@ import numpy as np
 
 from sb3_jsrl.sweep.storage import ERROR, RESULT, Storage, open_storage, read_result, trial_key
 
+_SCORE_COLUMNS = ["task", "method", "seed", "timestep", "mean_return", "success_rate"]
 _CURVE_REPS = 500  # per evaluation step: a curve costs n_evaluations bootstraps
 _PROFILE_TAUS = 51
 
@@ -43,8 +44,27 @@ def load_scores(storage: str | Path | Storage) -> Any:
                     "success_rate": np.nan if success_rate is None else success_rate,
                 }
             )
-    columns = ["task", "method", "seed", "timestep", "mean_return", "success_rate"]
-    return pd.DataFrame(rows, columns=columns)
+    return pd.DataFrame(rows, columns=_SCORE_COLUMNS)
+
+
+def _earlier_scores(path: str | Path, sweep: dict[str, Any], held: set[tuple[str, str, int]]) -> Any:
+    """
+    :param path: the ``scores.csv`` of an earlier report of this sweep
+    :param sweep: the sweep's record (``sweep.json``)
+    :param held: the trials the storage holds, which take precedence over the file's
+    :return: the file's rows of the trials the storage does not hold
+    """
+    import pandas as pd
+
+    scores = pd.read_csv(path)
+    if list(scores.columns) != _SCORE_COLUMNS:
+        raise ValueError(f"{path} has the columns {list(scores.columns)}, expected a sweep report's {_SCORE_COLUMNS}")
+    for column, known in (("task", sweep["tasks"]), ("method", sweep["methods"]), ("seed", sweep["seeds"])):
+        unknown = sorted(set(scores[column]) - set(known))
+        if unknown:
+            raise ValueError(f"{path} has {column}s {unknown} that sweep {sweep['name']!r} does not have: {list(known)}")
+    keys = zip(scores["task"], scores["method"], scores["seed"], strict=True)
+    return scores[[key not in held for key in keys]]
 
 
 @contextlib.contextmanager
@@ -255,22 +275,26 @@ def _task_section(table: Any, task: str, methods: list[str], bases: dict[str, st
     return [*lines, ""]
 
 
-def write_report(storage: str | Path | Storage, reps: int = 2000) -> str:
+def write_report(storage: str | Path | Storage, reps: int = 2000, earlier: Sequence[str | Path] = ()) -> str:
     """
     Write ``report.md``, ``scores.csv``, ``curves_<task>.png`` and ``profiles.png`` into the sweep's storage. Works on
     a partial sweep: the report names the trials that are missing or failed.
 
     :param storage: a sweep's results folder or object-store URI (with the ``sweep.json`` that ``sweep run`` writes)
     :param reps: bootstrap resamples of each confidence interval
+    :param earlier: ``scores.csv`` files of earlier reports of the same sweep (from a storage that is gone or on
+        another machine): their trials that the storage does not hold are reported too, and counted as such
     :return: the text of report.md
     """
     with warnings.catch_warnings():
         # rliable passes arch a RandomState the old way; arch warns on every bootstrap.
         warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
-        return _write_report(open_storage(storage), reps)
+        return _write_report(open_storage(storage), reps, earlier)
 
 
-def _write_report(storage: Storage, reps: int) -> str:
+def _write_report(storage: Storage, reps: int, earlier: Sequence[str | Path]) -> str:
+    import pandas as pd
+
     record = storage.read_text("sweep.json")
     if record is None:
         raise FileNotFoundError(
@@ -278,12 +302,21 @@ def _write_report(storage: Storage, reps: int) -> str:
         )
     sweep = json.loads(record)
     scores = load_scores(storage)
+    origins = []
+    for path in earlier:
+        held = set(zip(scores["task"], scores["method"], scores["seed"], strict=True))
+        rows = _earlier_scores(path, sweep, held)
+        trials = len(rows.groupby(["task", "method", "seed"]))
+        origins.append(f"{trials} from {path}")
+        if trials:
+            scores = pd.concat([scores, rows], ignore_index=True)
     storage.write("scores.csv", scores.to_csv(index=False))
     methods, tasks = list(sweep["methods"]), list(sweep["tasks"])
     table = trial_scores(scores) if not scores.empty else scores.assign(final=[], auc=[], final_success=[])
     missing, failed = _status(storage, sweep, table)
     total = len(tasks) * len(methods) * len(sweep["seeds"])
     spec, quoted = shlex.quote(sweep["spec_path"] or "SPEC.yml"), shlex.quote(storage.location)
+    earlier_options = "".join(f" --earlier {shlex.quote(str(path))}" for path in earlier)
     lines = [
         f"# Sweep {sweep['name']}",
         "",
@@ -294,9 +327,11 @@ def _write_report(storage: Storage, reps: int) -> str:
         "",
         f"Run: `sb3-jsrl sweep run {spec} --storage {quoted}`; one trial: "
         f"`sb3-jsrl sweep trial {spec} --task TASK --method METHOD --seed SEED --storage {quoted}`; "
-        f"this report: `sb3-jsrl sweep report {quoted}`.",
+        f"this report: `sb3-jsrl sweep report {quoted}{earlier_options}`.",
         "",
     ]
+    if origins:
+        lines += [f"Trials this storage does not hold, from earlier reports' scores: {'; '.join(origins)}.", ""]
     if missing:
         shown = ", ".join(missing[:20]) + (f" and {len(missing) - 20} more" if len(missing) > 20 else "")
         lines += [f"Missing ({len(missing)}): {shown}.", ""]
