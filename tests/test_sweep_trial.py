@@ -392,3 +392,14 @@ def test_an_earlier_scores_file_of_another_sweep_or_format_is_refused(tmp_path: 
     with pytest.raises(ValueError, match=r"other.csv has the columns .* expected a sweep report's"):
         write_report(tmp_path, reps=50, earlier=[other])
     assert not (tmp_path / "report.md").exists()
+
+
+def test_an_earlier_scores_file_keeps_task_and_method_names_that_look_like_numbers(tmp_path: Path):
+    from sb3_jsrl.sweep.runner import record_spec
+
+    lock = {"env": "sb3_jsrl/CombinationLock-v0", "env_kwargs": {"horizon": 4}}
+    record_spec(tiny_spec(tasks={"4": lock}, methods={"1": {"algo": "dqn", "hyperparams": TINY}}), open_storage(tmp_path))
+    earlier = tmp_path / "earlier.csv"
+    earlier.write_text("task,method,seed,timestep,mean_return,success_rate\n4,1,0,100,0.0,0.0\n4,1,0,200,1.0,1.0\n")
+    report = write_report(tmp_path, reps=50, earlier=[earlier])
+    assert "1 from" in report and "| 1 | 1 | 1 [1, 1] |" in report

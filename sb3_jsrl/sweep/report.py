@@ -56,7 +56,7 @@ def _earlier_scores(path: str | Path, sweep: dict[str, Any], held: set[tuple[str
     """
     import pandas as pd
 
-    scores = pd.read_csv(path)
+    scores = pd.read_csv(path, dtype={"task": str, "method": str})  # a task named "10" is a name, not a number
     if list(scores.columns) != _SCORE_COLUMNS:
         raise ValueError(f"{path} has the columns {list(scores.columns)}, expected a sweep report's {_SCORE_COLUMNS}")
     for column, known in (("task", sweep["tasks"]), ("method", sweep["methods"]), ("seed", sweep["seeds"])):
@@ -308,8 +308,8 @@ def _write_report(storage: Storage, reps: int, earlier: Sequence[str | Path]) ->
         rows = _earlier_scores(path, sweep, held)
         trials = len(rows.groupby(["task", "method", "seed"]))
         origins.append(f"{trials} from {path}")
-        if trials:
-            scores = pd.concat([scores, rows], ignore_index=True)
+        if trials:  # pandas deprecates concatenating an empty frame (a storage with no results yet)
+            scores = rows.reset_index(drop=True) if scores.empty else pd.concat([scores, rows], ignore_index=True)
     storage.write("scores.csv", scores.to_csv(index=False))
     methods, tasks = list(sweep["methods"]), list(sweep["tasks"])
     table = trial_scores(scores) if not scores.empty else scores.assign(final=[], auc=[], final_success=[])
