@@ -47,6 +47,11 @@ def load_scores(storage: str | Path | Storage) -> Any:
     return pd.DataFrame(rows, columns=_SCORE_COLUMNS)
 
 
+def _trial_keys(frame: Any) -> set[tuple[str, str, int]]:
+    """:return: the (task, method, seed) of every trial with a row in ``frame``"""
+    return set(zip(frame["task"], frame["method"], frame["seed"], strict=True))
+
+
 def _earlier_scores(path: str | Path, sweep: dict[str, Any], held: set[tuple[str, str, int]]) -> Any:
     """
     :param path: the ``scores.csv`` of an earlier report of this sweep
@@ -228,7 +233,7 @@ def _plot_profiles(normalised: Any, methods: list[str], tasks: list[str], reps: 
 
 def _status(storage: Storage, sweep: dict[str, Any], table: Any) -> tuple[list[str], list[str]]:
     """:return: the trials without a result, and those of them that failed"""
-    done = set(zip(table["task"], table["method"], table["seed"], strict=True))
+    done = _trial_keys(table)
     missing, failed = [], []
     for task in sweep["tasks"]:
         for method in sweep["methods"]:
@@ -304,9 +309,8 @@ def _write_report(storage: Storage, reps: int, earlier: Sequence[str | Path]) ->
     scores = load_scores(storage)
     origins = []
     for path in earlier:
-        held = set(zip(scores["task"], scores["method"], scores["seed"], strict=True))
-        rows = _earlier_scores(path, sweep, held)
-        trials = len(rows.groupby(["task", "method", "seed"]))
+        rows = _earlier_scores(path, sweep, _trial_keys(scores))
+        trials = len(_trial_keys(rows))
         origins.append(f"{trials} from {path}")
         if trials:  # pandas deprecates concatenating an empty frame (a storage with no results yet)
             scores = rows.reset_index(drop=True) if scores.empty else pd.concat([scores, rows], ignore_index=True)
