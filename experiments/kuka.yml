@@ -4,7 +4,7 @@
 # continuous actions; over the env's 9 discrete actions the maximisation is exact, so DQN is the same method without
 # CEM, and SAC's CNN updates run at ~5 steps/s here against DQN's ~50-80 (docs/kuka.md): 100k steps take 20-35 min.
 # BC alone (the table's BC column) is the guide's own success, printed by `sb3-jsrl bc --eval-episodes 100` below.
-# About 21 trials x 100k steps, 10-15 core-hours. Demonstrations and guides first, from the repository root:
+# About 24 trials x 100k steps, 12-16 core-hours. Demonstrations and guides first, from the repository root:
 #   export MINARI_DATASETS_PATH=runs/minari
 #   for N in 20 200; do
 #     sb3-jsrl collect --env sb3_jsrl/KukaGrasp-v1 --env-kwargs '{"action_type": "discrete"}' --policy expert \
@@ -44,3 +44,6 @@ methods:
   # with the guide's, JSRL's first stage held for all 100k steps (docs/reproduction.md, Table 2).
   jsrl_20_pair_best: {<<: *dqn, jsrl: {<<: *jsrl, best_from_guide: false}}
   jsrl_200_pair_best: {<<: *dqn, jsrl: {<<: *jsrl200, best_from_guide: false}}
+  # The paper's grasping runs judge a stage every 1k steps; at 5k the nine stages before h = 0, three evaluations
+  # each, need 135k steps, more than the budget, even if each passed at its first full window (docs/reproduction.md).
+  jsrl_20_eval1k: {<<: *dqn, jsrl: {<<: *jsrl, eval_freq: 1000}}
