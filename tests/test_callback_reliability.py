@@ -199,9 +199,17 @@ def test_the_default_output_shows_the_plan_the_numbers_that_decide_each_stage_an
     lines = capsys.readouterr().out.splitlines()
     jsrl_lines = [line for line in lines if line.startswith("JSRL")]
     assert jsrl_lines[0].startswith("JSRL: the guide alone returns 0 in 5.0 steps; stage horizons [3, 0]; a stage passes")
+    assert jsrl_lines[0].endswith("; the last stage (h = 0) from step 40 at the earliest")
     assert "1 of 2 evaluations for the moving average" in jsrl_lines[1]
     assert "moving average 0 vs target 0 (best 0) -> stage 1 (h = 0)" in jsrl_lines[2]
     assert jsrl_lines[-1] == "JSRL done at 80 steps: stage 1 of 1 (h = 0); passed: stage 0 at 40"
+
+
+def test_the_plan_says_when_a_learn_ends_before_its_curriculum_can_reach_the_last_stage(capsys):
+    # Three stages before h = 0, judged on a window of 3 evaluations each, every 10 steps: step 90 at the earliest.
+    make_model(DQN).learn(60, callback=jsrl(DQN, horizons=[3, 2, 1, 0], eval_freq=10, verbose=1))
+    plan = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("JSRL: "))
+    assert plan.endswith("; the last stage (h = 0) from step 90 at the earliest, after this learn() ends at 60")
 
 
 def test_an_eval_freq_beyond_the_budget_is_warned_about():

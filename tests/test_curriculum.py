@@ -32,6 +32,21 @@ def test_a_stage_is_judged_only_on_a_full_window_of_its_own_evaluations():
     assert not curriculum.record(7, 5.0) and curriculum.stage == 2
 
 
+def test_evaluations_to_finish_is_a_full_window_for_every_stage_before_the_last():
+    always = Curriculum(stage_horizons(10, 10), window=3, threshold=0.0)  # every full window passes
+    assert always.evaluations_to_finish == 27
+    for n in range(1, 28):
+        always.record(n, 1.0)
+        assert always.finished == (n == 27) and always.evaluations_to_finish == 27 - n
+    curriculum = Curriculum([4, 2, 0], window=2, threshold=1.0)
+    curriculum.record(1, 0.0)
+    curriculum.record(2, 0.0)  # a full window, not mastered: the next evaluation may pass it
+    assert curriculum.stage == 0 and curriculum.evaluations_to_finish == 3
+    curriculum.record(3, 1.0)
+    curriculum.record(4, 1.0)
+    assert curriculum.stage == 1 and curriculum.evaluations_to_finish == 2
+
+
 def test_tolerance_is_relative_and_sign_safe_for_negative_returns():
     curriculum = Curriculum([2, 1, 0], window=1, tolerance=0.1)
     assert curriculum.record(1, -100.0)  # best -100

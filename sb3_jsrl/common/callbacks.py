@@ -314,10 +314,14 @@ class JSRLCallback(BaseCallback):
                 f"curriculum will not advance. Lower eval_freq (now {self.eval_freq})"
             )
         measurement = self.guide_measurement
+        # Each stage is judged on a full window of its own evaluations: a short learn() ends mid-curriculum.
+        last_stage_at = self._next_eval + (self.curriculum.evaluations_to_finish - 1) * self.eval_freq
         self._report.start(
             None if measurement is None else measurement.mean_return,
             None if measurement is None else measurement.mean_length,
             self.model.num_timesteps,
+            last_stage_at,
+            total,
         )
 
     # --- only steps that this callback will store may be taken by the guide ----------------------------------------

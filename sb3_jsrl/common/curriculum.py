@@ -159,6 +159,14 @@ class Curriculum:
         # Relative to |best| so the rule also holds for negative returns.
         return self.best_moving_average - self.tolerance * abs(self.best_moving_average)
 
+    @property
+    def evaluations_to_finish(self) -> int:
+        """The fewest evaluations after which the last stage can be reached: every stage before it needs a full window."""
+        if self.finished:
+            return 0
+        in_stage = sum(e.stage == self.stage for e in self.evaluations)
+        return max(1, self.window - in_stage) + self.window * (len(self.horizons) - 2 - self.stage)
+
     def is_mastered(self) -> bool:
         """Whether the current stage meets the stage rule (see the class docstring)."""
         moving_average = self.moving_average

@@ -29,17 +29,25 @@ class CurriculumReport:
             return f"moving average of {curriculum.window} evaluations >= {curriculum.threshold:g}"
         return f"moving average of {curriculum.window} evaluations >= best - {curriculum.tolerance:.0%} of |best|"
 
-    def start(self, guide_return: float | None, guide_length: float | None, timesteps: int) -> None:
+    def start(
+        self, guide_return: float | None, guide_length: float | None, timesteps: int, last_stage_at: int, total: int
+    ) -> None:
         """
         :param guide_return: the guide's own mean return (``None`` when resuming)
         :param guide_length: the guide's mean episode length (``None`` when resuming)
         :param timesteps: the model's timesteps now
+        :param last_stage_at: the earliest timestep at which the last stage can be reached
+        :param total: the timestep at which this ``learn`` ends
         """
         curriculum = self.curriculum
+        last = ""
+        if not curriculum.finished:
+            after = f", after this learn() ends at {total}" if last_stage_at > total else ""
+            last = f"; the last stage (h = {curriculum.horizons[-1]}) from step {last_stage_at} at the earliest{after}"
         if guide_return is None:
             self._print(
                 f"JSRL: resuming at {timesteps} steps, stage {curriculum.stage} (h = {curriculum.horizon}) of horizons "
-                f"{curriculum.horizons}; target {curriculum.target:.4g}"
+                f"{curriculum.horizons}; target {curriculum.target:.4g}{last}"
             )
             return
         guide = (
@@ -51,7 +59,7 @@ class CurriculumReport:
             self._print(f"JSRL-Random: {guide}h drawn per episode from {curriculum.horizons}")
             return
         target = "" if math.isinf(curriculum.target) else f" (first target {curriculum.target:.4g})"
-        self._print(f"JSRL: {guide}stage horizons {curriculum.horizons}; a stage passes when {self.rule()}{target}")
+        self._print(f"JSRL: {guide}stage horizons {curriculum.horizons}; a stage passes when {self.rule()}{target}{last}")
 
     def evaluation(self, timesteps: int, horizon: int, mean_return: float, judgement: Judgement) -> None:
         """
