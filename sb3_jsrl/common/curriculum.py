@@ -146,9 +146,14 @@ class Curriculum:
         return self.stage == len(self.horizons) - 1
 
     @property
+    def stage_returns(self) -> list[float]:
+        """The mean returns of the current stage's evaluations so far."""
+        return [e.mean_return for e in self.evaluations if e.stage == self.stage]
+
+    @property
     def moving_average(self) -> float:
         """Mean return over the last ``window`` evaluations of the current stage (nan until it has ``window``)."""
-        returns = [e.mean_return for e in self.evaluations if e.stage == self.stage][-self.window :]
+        returns = self.stage_returns[-self.window :]
         return sum(returns) / len(returns) if len(returns) == self.window else math.nan
 
     @property
@@ -164,8 +169,7 @@ class Curriculum:
         """The fewest evaluations after which the last stage can be reached: every stage before it needs a full window."""
         if self.finished:
             return 0
-        in_stage = sum(e.stage == self.stage for e in self.evaluations)
-        return max(1, self.window - in_stage) + self.window * (len(self.horizons) - 2 - self.stage)
+        return max(1, self.window - len(self.stage_returns)) + self.window * (len(self.horizons) - 2 - self.stage)
 
     def is_mastered(self) -> bool:
         """Whether the current stage meets the stage rule (see the class docstring)."""

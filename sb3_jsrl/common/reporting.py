@@ -73,8 +73,8 @@ class CurriculumReport:
             return
         curriculum = self.curriculum
         if math.isnan(judgement.moving_average):
-            evaluations = sum(e.stage == judgement.stage for e in curriculum.evaluations)
-            decision = f"{evaluations} of {curriculum.window} evaluations for the moving average"
+            # Not judged yet, so not advanced: the judged stage is the current one.
+            decision = f"{len(curriculum.stage_returns)} of {curriculum.window} evaluations for the moving average"
         else:
             decision = (
                 f"moving average {judgement.moving_average:.4g} vs target {judgement.target:.4g} "
