@@ -1,8 +1,10 @@
 """The PyBullet Kuka grasping envs: registration, API checkers, seeding, rewards, the expert, SB3 integration."""
 
 import hashlib
+import os
 import subprocess
 import sys
+import warnings
 
 import gymnasium
 import numpy as np
@@ -17,9 +19,10 @@ import sb3_jsrl  # noqa: F401  (registers the env ids)
 from sb3_jsrl.common.guides import EnvMethodGuide, GuideAdapter
 from sb3_jsrl.envs.kuka import KukaGraspEnv, KukaInstanceGraspEnv, expert, object_urdfs
 from sb3_jsrl.envs.kuka import env as kuka_env
-from sb3_jsrl.envs.kuka.assets import asset
+from sb3_jsrl.envs.kuka.assets import BROKEN_OBJECTS, asset, data_path
 from sb3_jsrl.envs.kuka.bullet import connect
-from sb3_jsrl.envs.kuka.meshes import COARSE_CELL, coarse_object_urdf, decimate
+from sb3_jsrl.envs.kuka.meshes import COARSE_CELL, _read_obj, coarse_object_urdf, decimate
+from sb3_jsrl.envs.kuka.scene import TRAY_FLOOR_Z
 
 GRASP_ID = "sb3_jsrl/KukaGrasp-v0"
 INSTANCE_ID = "sb3_jsrl/KukaInstanceGrasp-v0"
@@ -186,6 +189,34 @@ def test_coarse_objects_keep_their_collision_mesh(tmp_path):
     assert decimate(str(path), 1e-3)[1] is None
 
 
+def test_broken_objects_are_the_ones_with_nan_meshes():
+    # v2 leaves out a fixed list: it must name exactly the installed objects that pybullet cannot draw or hold up.
+    nan_meshes = [
+        os.path.relpath(urdf, data_path())
+        for split in ("train", "test")
+        for urdf in object_urdfs(split)
+        if not np.all(np.isfinite(_read_obj(urdf.replace(".urdf", ".obj"))[0]))
+    ]
+    assert tuple(nan_meshes) == BROKEN_OBJECTS
+
+
+def test_v2_leaves_the_broken_object_out_and_v1_warns_about_it():
+    v1 = KukaGraspEnv(version=1, obs_type="state")
+    v2 = gymnasium.make("sb3_jsrl/KukaGrasp-v2", obs_type="state").unwrapped
+    assert v2.version == 2 and len(v1._urdfs) == 900
+    assert v2._urdfs == [urdf for urdf in v1._urdfs if urdf != asset(BROKEN_OBJECTS[0])]
+    # Seed 476 puts the broken object in v1's tray: v1 keeps its scenes and says so.
+    with pytest.warns(UserWarning, match="168.urdf has only NaN vertices"):
+        v1.reset(seed=476)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        observation, _ = v2.reset(seed=476)
+    positions, _ = v2._scene.object_poses()
+    assert np.all(np.isfinite(observation)) and np.all(positions[:, 2] > TRAY_FLOOR_Z - 0.01), positions
+    v1.close()
+    v2.close()
+
+
 @pytest.mark.parametrize("version", [0, 1])
 def test_no_bodies_left_behind_and_fresh_scenes_change_nothing(monkeypatch, version):
     env = KukaGraspEnv(num_objects=3, max_steps=2, version=version)
@@ -325,7 +356,7 @@ def test_render_options_and_validation():
         {"object_split": "val"},
         {"render_mode": "human"},
         {"max_steps": 0},
-        {"version": 2},
+        {"version": 3},
         {"version": True},
     ):
         with pytest.raises(ValueError):

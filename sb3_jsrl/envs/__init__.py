@@ -21,6 +21,11 @@ def register_envs() -> None:
     gymnasium.register(
         id="sb3_jsrl/KukaInstanceGrasp-v1", entry_point="sb3_jsrl.envs.kuka:KukaInstanceGraspEnv", kwargs={"version": 1}
     )
+    # v2: v1 without pybullet_data's object whose mesh has only NaN vertices (docs/kuka.md).
+    gymnasium.register(id="sb3_jsrl/KukaGrasp-v2", entry_point="sb3_jsrl.envs.kuka:KukaGraspEnv", kwargs={"version": 2})
+    gymnasium.register(
+        id="sb3_jsrl/KukaInstanceGrasp-v2", entry_point="sb3_jsrl.envs.kuka:KukaInstanceGraspEnv", kwargs={"version": 2}
+    )
 
 
 __all__ = ["CombinationLock", "CombinationLockGuide", "register_envs"]

@@ -10,6 +10,10 @@ ObjectSplit = Literal["train", "test"]
 
 # The reference env's 90/10 split of pybullet_data's 1000 random objects by the last digit of the folder name.
 _SPLIT_PATTERNS: dict[str, str] = {"train": "random_urdfs/*[1-9]/*.urdf", "test": "random_urdfs/*0/*.urdf"}
+# Objects whose mesh has only NaN vertices: pybullet draws them as nothing and no collision holds them up. A fixed
+# list, not a test at run time, so that a version that leaves them out picks the same objects for a seed on every
+# pybullet_data (a test checks the list against the installed objects).
+BROKEN_OBJECTS: tuple[str, ...] = ("random_urdfs/168/168.urdf",)
 
 
 def data_path() -> str:

@@ -1,6 +1,7 @@
 """The gymnasium grasping environments: Kuka iiwa over a tray of random objects, images in, Cartesian moves out."""
 
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, replace
 from typing import Any, ClassVar, Literal
 
 import gymnasium
@@ -8,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_jsrl.envs.kuka import expert
-from sb3_jsrl.envs.kuka.assets import ObjectSplit, object_urdfs
+from sb3_jsrl.envs.kuka.assets import BROKEN_OBJECTS, ObjectSplit, asset, object_urdfs
 from sb3_jsrl.envs.kuka.robot import OPEN_FINGER_ANGLE
 from sb3_jsrl.envs.kuka.scene import KukaScene
 
@@ -30,7 +31,7 @@ SCENE_RESETS = 100
 @dataclass(frozen=True)
 class KukaVersion:
     """
-    What differs between the registered versions of the envs (``-v0``, ``-v1``). A version, once registered,
+    What differs between the registered versions of the envs (``-v0``, ``-v1``, ``-v2``). A version, once registered,
     never changes: datasets collected on it stay valid. docs/kuka.md gives the measured effect of each field.
 
     :param solver_iterations: constraint solver iterations per physics step
@@ -40,6 +41,8 @@ class KukaVersion:
     :param coarse_objects: draw the objects with coarse meshes (same collision meshes, slightly different pixels)
     :param static_background: draw the plane, table and tray once per camera and the moving bodies over them
         (the same pixels as drawing everything at every step)
+    :param skip_broken_objects: leave ``BROKEN_OBJECTS`` (pybullet_data's ``random_urdfs/168``) out of the object pool;
+        the versions that keep them give the same scenes for a seed as ever
     """
 
     solver_iterations: int
@@ -48,18 +51,16 @@ class KukaVersion:
     draw_plane: bool
     coarse_objects: bool = False
     static_background: bool = False
+    skip_broken_objects: bool = False
 
 
+_CHEAPER_IMAGES = KukaVersion(
+    solver_iterations=10, settle_steps=20, coarse_arm=True, draw_plane=False, coarse_objects=True, static_background=True
+)
 VERSIONS: dict[int, KukaVersion] = {
     0: KukaVersion(solver_iterations=10, settle_steps=20, coarse_arm=False, draw_plane=True),
-    1: KukaVersion(
-        solver_iterations=10,
-        settle_steps=20,
-        coarse_arm=True,
-        draw_plane=False,
-        coarse_objects=True,
-        static_background=True,
-    ),
+    1: _CHEAPER_IMAGES,
+    2: replace(_CHEAPER_IMAGES, skip_broken_objects=True),
 }
 
 # Cartesian limits of the end effector (m), its start pose and the per-step move sizes.
@@ -119,8 +120,8 @@ class KukaGraspEnv(gymnasium.Env):
     :param camera_random: in [0, 1]: how much the camera's yaw, pitch and field of view vary per episode
     :param max_steps: steps before the episode is truncated
     :param render_mode: ``None`` or ``"rgb_array"`` (a ``RENDER_SIZE`` square RGB view from the observation camera)
-    :param version: a key of ``VERSIONS``: 0 (``KukaGrasp-v0``, the default) or 1 (``KukaGrasp-v1``: the same task
-        and physics with cheaper images)
+    :param version: a key of ``VERSIONS``: 0 (``KukaGrasp-v0``, the default), 1 (``KukaGrasp-v1``: the same task
+        and physics with cheaper images) or 2 (``KukaGrasp-v2``: v1 without the object whose mesh has only NaN vertices)
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012 (gymnasium's own convention)
@@ -162,7 +163,11 @@ class KukaGraspEnv(gymnasium.Env):
         self.render_mode = render_mode
         self.version = int(version)
         self._settings = VERSIONS[self.version]
-        self._urdfs = object_urdfs(object_split)
+        self._broken_urdfs = {asset(path) for path in BROKEN_OBJECTS}
+        urdfs = object_urdfs(object_split)
+        self._urdfs = (
+            [urdf for urdf in urdfs if urdf not in self._broken_urdfs] if self._settings.skip_broken_objects else urdfs
+        )
         if self.num_objects > len(self._urdfs):
             raise ValueError(
                 f"num_objects must be at most {len(self._urdfs)} for the {object_split!r} split, got {num_objects}"
@@ -212,7 +217,16 @@ class KukaGraspEnv(gymnasium.Env):
         self._projection_matrix = client.computeProjectionMatrixFOV(_CAMERA_FOV + 2.0 * jitter[2], 1.0, 0.01, 10.0)
         chosen = rng.choice(len(self._urdfs), size=self.num_objects, replace=False)
         self._scene.clear(START_POSITION, 0.0)
-        self._scene.add_objects([self._urdfs[i] for i in chosen], rng, self._settings.settle_steps, SETTLE_TIME_STEP)
+        objects = [self._urdfs[i] for i in chosen]
+        broken = [urdf for urdf in objects if urdf in self._broken_urdfs]
+        if broken:
+            warnings.warn(
+                f"KukaGrasp v{self.version}: {broken[0]} has only NaN vertices: it is drawn as nothing "
+                "and cannot be grasped (it falls through the tray; its pose in state observations can be NaN or 1e30), "
+                "and the scripted expert aims at it and fails. Version 2 (sb3_jsrl/KukaGrasp-v2) leaves it out (docs/kuka.md)",
+                stacklevel=2,
+            )
+        self._scene.add_objects(objects, rng, self._settings.settle_steps, SETTLE_TIME_STEP)
         self.target_index = int(rng.integers(self.num_objects)) if self.instance_task else 0
         self._steps = 0
         self._expert_plan = None
