@@ -1,5 +1,7 @@
 # Table 2 of Uchendu et al. (2023) at CPU scale: indiscriminate grasping (sb3_jsrl/KukaGrasp-v1, 48x48 RGB images,
 # the discrete action set) with BC guides from 20 and 200 expert demonstrations, which are not put in the buffer.
+# v1, not v2: the grid started before v2 left out pybullet_data's object with only NaN vertices (docs/kuka.md);
+# on v1 1 episode in 180 holds it, drawn as nothing: in the images a tray of four objects.
 # The learner is SB3's DQN CnnPolicy: QT-Opt is Q-learning from images with its maximisation done by CEM over
 # continuous actions; over the env's 9 discrete actions the maximisation is exact, so DQN is the same method without
 # CEM, and SAC's CNN updates run at ~5 steps/s here against DQN's ~50-80 (docs/kuka.md): 100k steps take 20-35 min.
