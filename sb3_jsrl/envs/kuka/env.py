@@ -221,9 +221,9 @@ class KukaGraspEnv(gymnasium.Env):
         broken = [urdf for urdf in objects if urdf in self._broken_urdfs]
         if broken:
             warnings.warn(
-                f"KukaGrasp v{self.version}: {broken[0]} has only NaN vertices: it is drawn as nothing "
-                "and cannot be grasped (it falls through the tray; its pose in state observations can be NaN or 1e30), "
-                "and the scripted expert aims at it and fails. Version 2 (sb3_jsrl/KukaGrasp-v2) leaves it out (docs/kuka.md)",
+                f"{type(self).__name__}(version={self.version}): {broken[0]} has only NaN vertices: it is drawn as "
+                "nothing and cannot be grasped (it falls through the tray; its pose in state observations can be NaN or "
+                "1e30), and the scripted expert aims at it and fails. Version 2 (the -v2 ids) leaves it out (docs/kuka.md)",
                 stacklevel=2,
             )
         self._scene.add_objects(objects, rng, self._settings.settle_steps, SETTLE_TIME_STEP)
