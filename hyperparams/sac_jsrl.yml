@@ -71,6 +71,13 @@ sb3_jsrl/KukaGrasp-v0: &kuka
 # Instance grasping: a fourth image channel marks the target; the expert grasps the target.
 sb3_jsrl/KukaInstanceGrasp-v0: *kuka
 
+# v1 and v2: the same tasks and spaces, drawn cheaper; v2 without the object whose mesh has only NaN vertices
+# (docs/kuka.md).
+sb3_jsrl/KukaGrasp-v1: *kuka
+sb3_jsrl/KukaInstanceGrasp-v1: *kuka
+sb3_jsrl/KukaGrasp-v2: *kuka
+sb3_jsrl/KukaInstanceGrasp-v2: *kuka
+
 # PointMaze (D4RL-style, from gymnasium-robotics: add --gym-packages gymnasium_robotics), sparse reward, episodes
 # end at the goal. The guide is a behaviour-cloned policy (a BCGuide file) made from locally generated noisy-expert
 # data, see docs/zoo.md; its relative path resolves against the working directory, like every zoo path.

@@ -69,3 +69,10 @@ sb3_jsrl/KukaGrasp-v0: &kuka
 
 # Instance grasping: a fourth image channel marks the target; the expert grasps the target.
 sb3_jsrl/KukaInstanceGrasp-v0: *kuka
+
+# v1 and v2: the same tasks and spaces, drawn cheaper; v2 without the object whose mesh has only NaN vertices
+# (docs/kuka.md).
+sb3_jsrl/KukaGrasp-v1: *kuka
+sb3_jsrl/KukaInstanceGrasp-v1: *kuka
+sb3_jsrl/KukaGrasp-v2: *kuka
+sb3_jsrl/KukaInstanceGrasp-v2: *kuka

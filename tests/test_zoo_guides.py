@@ -15,6 +15,7 @@ from sb3_jsrl.common.guide_specs import load_guide, register_guide, registered_g
 from sb3_jsrl.envs.combination_lock import CombinationLockGuide, lock_combination
 from sb3_jsrl.guides import MountainCarEnergyGuide
 from sb3_jsrl.zoo import JSRL_ALGOS, default_config, mirror_vec_env
+from sb3_jsrl.zoo.algorithms import config_envs
 from sb3_jsrl.zoo.cli import with_default_config
 
 LOCK_ID = "sb3_jsrl/CombinationLock-v0"
@@ -142,6 +143,13 @@ def test_packaged_configs_and_default_conf_file():
     assert with_default_config(["--algo", "sac"]) == ["--algo", "sac"]
     with pytest.raises(ValueError, match="not a JSRL algorithm"):
         default_config("sac")
+
+
+@pytest.mark.parametrize("algo", ["sac_jsrl", "tqc_jsrl"])
+def test_the_kuka_configs_cover_every_registered_kuka_version(algo):
+    kuka_ids = sorted(env_id for env_id in gym.registry if env_id.startswith("sb3_jsrl/Kuka"))
+    assert len(kuka_ids) == 6
+    assert set(kuka_ids) <= set(config_envs(default_config(algo)))
 
 
 def test_saved_dqn_guide_is_a_predicting_guide(tmp_path):
