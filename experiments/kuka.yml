@@ -6,7 +6,7 @@
 # continuous actions; over the env's 9 discrete actions the maximisation is exact, so DQN is the same method without
 # CEM, and SAC's CNN updates run at ~5 steps/s here against DQN's ~50-80 (docs/kuka.md): 100k steps take 20-35 min.
 # BC alone (the table's BC column) is the guide's own success, printed by `sb3-jsrl bc --eval-episodes 100` below.
-# About 24 trials x 100k steps, 12-16 core-hours. Demonstrations and guides first, from the repository root:
+# 40 trials x 100k steps, 20-27 core-hours. Demonstrations and guides first, from the repository root:
 #   export MINARI_DATASETS_PATH=runs/minari
 #   for N in 20 200; do
 #     sb3-jsrl collect --env sb3_jsrl/KukaGrasp-v1 --env-kwargs '{"action_type": "discrete"}' --policy expert \
@@ -23,7 +23,9 @@
 name: kuka
 budget: 100000
 eval: {freq: 5000, episodes: 20}
-seeds: [0, 1, 2]
+# 5 seeds: with the paper's 3, an out-of-grid seed of JSRL-Random (99) ended far below the 3-seed interval
+# (docs/reproduction.md); the main cells run seeds 3 and 4 first, then the variants.
+seeds: [0, 1, 2, 3, 4]
 tasks:
   grasp: {env: sb3_jsrl/KukaGrasp-v1, env_kwargs: {action_type: discrete}, score_range: [0, 1]}
 methods:
