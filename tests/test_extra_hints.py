@@ -51,8 +51,8 @@ def test_jsrl_zoo_help_lists_the_entries_per_algorithm(capsys):
     lines = capsys.readouterr().out.splitlines()
     assert "  dqn_jsrl: sb3_jsrl/CombinationLock-v0" in lines
     assert (
-        "  sac_jsrl: MountainCarContinuous-v0, sb3_jsrl/KukaGrasp-v0, sb3_jsrl/KukaInstanceGrasp-v0, PointMaze_UMaze-v3"
-        in lines
+        "  sac_jsrl: MountainCarContinuous-v0, sb3_jsrl/KukaGrasp-v0, sb3_jsrl/KukaInstanceGrasp-v0, sb3_jsrl/KukaGrasp-v1, "
+        "sb3_jsrl/KukaInstanceGrasp-v1, sb3_jsrl/KukaGrasp-v2, sb3_jsrl/KukaInstanceGrasp-v2, PointMaze_UMaze-v3" in lines
     )
 
 
