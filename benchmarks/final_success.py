@@ -11,7 +11,8 @@ second run evaluates only the trials it does not hold yet: run it again as the g
 Run (``MINARI_DATASETS_PATH`` as for the sweep, for IQL models that mixed a dataset):
 ``python benchmarks/final_success.py runs/pointmaze runs/pointmaze_seed99 --task medium_1k --method iql`` for one
 cell, or ``python benchmarks/final_success.py runs/pointmaze --csv experiments/results/pointmaze/final_100.csv`` for
-every finished trial; prints Markdown tables (each cell's seeds, then every cell's IQM beside the sweep's).
+every finished trial; prints Markdown tables (each cell's seeds with the interval a further seed should land in,
+then every cell's IQM beside the sweep's).
 """
 
 import argparse
@@ -23,6 +24,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import scipy.stats
 
 import sb3_jsrl  # noqa: F401  (registers the package's envs)
 from sb3_jsrl.common.evaluation import evaluate_with_success
@@ -39,6 +41,17 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     centre = (successes + z * z / 2) / (n + z * z)
     half = z * math.sqrt(successes * (n - successes) / n + z * z / 4) / (n + z * z)
     return centre - half, centre + half
+
+
+def prediction_interval(scores: np.ndarray, level: float = 0.95) -> tuple[float, float]:
+    """
+    :param scores: one score per seed
+    :return: the interval a further seed's score falls in with probability ``level``, if the seeds are normal draws
+        (Student's t)
+    """
+    n = len(scores)
+    half = scipy.stats.t.ppf((1 + level) / 2, n - 1) * scores.std(ddof=1) * math.sqrt(1 + 1 / n)
+    return float(scores.mean() - half), float(scores.mean() + half)
 
 
 def final_success(trial: Path, result: dict[str, Any], n_episodes: int) -> tuple[int, float, int]:
@@ -92,7 +105,11 @@ def cell_table(rows: list[dict[str, Any]], episodes: int) -> list[str]:
         lines.append(f"| {row['seed']} | {in_grid} | {row['sweep_last']:.2f} | {rate:.2f} [{low:.2f}, {high:.2f}] |")
     grid = np.array([row["successes"] / episodes for row in rows if row["in_grid"]])
     if len(grid) > 1:
-        lines.append(f"\nGrid seeds: mean {grid.mean():.3f}, sd between seeds {grid.std(ddof=1):.3f} (n = {len(grid)})")
+        low, high = prediction_interval(grid)
+        lines.append(
+            f"\nGrid seeds: mean {grid.mean():.3f}, sd between seeds {grid.std(ddof=1):.3f} (n = {len(grid)}); "
+            f"95% prediction interval of a further seed [{low:.2f}, {high:.2f}]"
+        )
     return lines
 
 
