@@ -108,7 +108,7 @@ def cell_table(rows: list[dict[str, Any]], episodes: int) -> list[str]:
         low, high = prediction_interval(grid)
         lines.append(
             f"\nGrid seeds: mean {grid.mean():.3f}, sd between seeds {grid.std(ddof=1):.3f} (n = {len(grid)}); "
-            f"95% prediction interval of a further seed [{low:.2f}, {high:.2f}]"
+            f"95% prediction interval of a further seed [{max(low, 0.0):.2f}, {min(high, 1.0):.2f}]"
         )
     return lines
 
