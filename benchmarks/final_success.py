@@ -24,12 +24,11 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-import scipy.stats
 
 import sb3_jsrl  # noqa: F401  (registers the package's envs)
 from sb3_jsrl.common.evaluation import evaluate_with_success
 from sb3_jsrl.common.model_loading import load_model
-from sb3_jsrl.sweep.report import _format, _interval
+from sb3_jsrl.sweep.report import _format, _interval, prediction_interval
 from sb3_jsrl.sweep.storage import RESULT, open_storage, read_result
 from sb3_jsrl.sweep.trial import _single_env, algorithm_class
 
@@ -41,17 +40,6 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     centre = (successes + z * z / 2) / (n + z * z)
     half = z * math.sqrt(successes * (n - successes) / n + z * z / 4) / (n + z * z)
     return centre - half, centre + half
-
-
-def prediction_interval(scores: np.ndarray, level: float = 0.95) -> tuple[float, float]:
-    """
-    :param scores: one score per seed
-    :return: the interval a further seed's score falls in with probability ``level``, if the seeds are normal draws
-        (Student's t)
-    """
-    n = len(scores)
-    half = scipy.stats.t.ppf((1 + level) / 2, n - 1) * scores.std(ddof=1) * math.sqrt(1 + 1 / n)
-    return float(scores.mean() - half), float(scores.mean() + half)
 
 
 def final_success(trial: Path, result: dict[str, Any], n_episodes: int) -> tuple[int, float, int]:

@@ -14,7 +14,7 @@ import yaml
 from sb3_jsrl.cli import main
 from sb3_jsrl.sweep import execute_trial, open_storage, read_result, spec_from_dict, trial_dir, trial_key
 from sb3_jsrl.sweep.progress import Progress
-from sb3_jsrl.sweep.report import write_report
+from sb3_jsrl.sweep.report import prediction_interval, write_report
 from sb3_jsrl.sweep.storage import CLAIM, STALE_CLAIM_SECONDS, Storage, acquire_claim, release_claim
 from sb3_jsrl.sweep.trial import evaluate_learner
 
@@ -168,7 +168,7 @@ def test_the_trial_command_reproduces_the_curve(tmp_path: Path):
     assert states[0] == states[1]
 
 
-def test_a_seed_outside_the_grid_runs_alone_and_reports_leave_it_out(tmp_path: Path):
+def test_a_seed_outside_the_grid_runs_alone_and_reports_show_it_apart(tmp_path: Path):
     raw = tiny_raw(seeds=[0])
     spec_file = tmp_path / "spec.yml"
     spec_file.write_text(yaml.safe_dump(raw))
@@ -183,6 +183,8 @@ def test_a_seed_outside_the_grid_runs_alone_and_reports_leave_it_out(tmp_path: P
     assert result is not None and result["config"]["seed"] == 99
     report = write_report(storage, reps=50)
     assert "0/2 trials complete" in report and "seed_99" not in report
+    assert "| dqn | 0 | - | - | - | - |" in report  # the grid's cell has no trial, so nothing to check seed 99 against
+    assert f"| dqn | 99 | {result['curve'][-1][1]:.3g} | -, - |" in report
     with pytest.raises(ValueError, match="non-negative integer, got -1"):
         spec_from_dict(raw).trial_config("lock4", "dqn", -1)
 
@@ -336,7 +338,9 @@ def test_a_cells_intervals_do_not_depend_on_the_order_of_its_trials_rows(tmp_pat
     scores = load_scores(tmp_path)
     shuffled = scores.sample(frac=1.0, random_state=3)
     bases = {"dqn": None, "jsrl": "dqn"}
-    sections = [_task_section(trial_scores(table), "lock4", ["dqn", "jsrl"], bases, 300) for table in (scores, shuffled)]
+    sections = [
+        _task_section(trial_scores(table), "lock4", ["dqn", "jsrl"], bases, 300, range(5)) for table in (scores, shuffled)
+    ]
     assert sections[0] == sections[1]
 
 
@@ -378,6 +382,38 @@ def test_a_report_adds_the_trials_of_an_earlier_scores_file_that_the_storage_doe
     assert "10/10 trials complete" in report
     assert report.split("## lock4", 1)[1] == expected.split("## lock4", 1)[1]
     assert sorted((since / "scores.csv").read_text().splitlines()) == sorted((whole / "scores.csv").read_text().splitlines())
+
+
+def test_a_prediction_interval_holds_a_further_seed_95_times_in_100():
+    rng = np.random.default_rng(0)
+    draws = rng.normal(0.3, 0.1, size=(4000, 6))  # five seeds and a further one
+    inside = [low <= further <= high for *seeds, further in draws for low, high in [prediction_interval(np.array(seeds))]]
+    assert 0.935 < np.mean(inside) < 0.965  # 0.95 +- 4.4 standard errors; without the further seed's own spread, ~0.92
+    with pytest.raises(ValueError, match="at least 2 seeds' scores, got shape \\(1,\\)"):
+        prediction_interval(np.array([0.5]))
+
+
+def test_seeds_outside_the_grid_are_checked_against_the_grids_intervals_not_pooled_with_it(tmp_path: Path):
+    from sb3_jsrl.sweep.runner import record_spec
+
+    grid_only, storage, since = tmp_path / "grid", tmp_path / "runs", tmp_path / "since"
+    lock = {"env": "sb3_jsrl/CombinationLock-v0", "env_kwargs": {"horizon": 4}, "score_range": [0, 1]}
+    for folder in (grid_only, storage, since):
+        record_spec(tiny_spec(seeds=[0, 1, 2, 3, 4], tasks={"lock4": lock}), open_storage(folder))
+    for seed, final in enumerate([0.5, 0.55, 0.6, 0.65, 0.7]):
+        for folder in (grid_only, storage):
+            _fake_result(folder, "lock4", "jsrl", seed, [[100, final, final], [200, final, final]])
+    for seed, final in ((97, 0.4), (98, 0.2)):
+        _fake_result(storage, "lock4", "jsrl", seed, [[100, final, final], [200, final, final]])
+    expected, report = write_report(grid_only, reps=200), write_report(storage, reps=200)
+    # Mean 0.6, sd 0.079 over 5 seeds: 0.6 +- t(0.975, 4) * 0.079 * sqrt(1 + 1/5) = [0.36, 0.84].
+    assert "| jsrl | 5 | 0.6 [0.533, 0.667] | 0.6 [0.533, 0.667] | 0.60 | [0.36, 0.84], [0.36, 0.84] |" in report
+    outside = report[report.index("Seeds outside the grid") : report.index("## Performance profiles")]
+    assert report.replace(outside, "").split("## lock4")[1] == expected.split("## lock4")[1]
+    assert "| jsrl | 97 | 0.4 | below, inside | 0.4 | below, inside |" in report
+    assert "| jsrl | 98 | 0.2 | below, below | 0.2 | below, below |" in report
+    # An earlier report's scores.csv with those seeds stands in for the storage.
+    assert write_report(since, reps=200, earlier=[storage / "scores.csv"]).split("## lock4")[1] == report.split("## lock4")[1]
 
 
 def test_an_earlier_scores_file_of_another_sweep_or_format_is_refused(tmp_path: Path):

@@ -64,7 +64,7 @@ def _earlier_scores(path: str | Path, sweep: dict[str, Any], held: set[tuple[str
     scores = pd.read_csv(path, dtype={"task": str, "method": str})  # a task named "10" is a name, not a number
     if list(scores.columns) != _SCORE_COLUMNS:
         raise ValueError(f"{path} has the columns {list(scores.columns)}, expected a sweep report's {_SCORE_COLUMNS}")
-    for column, known in (("task", sweep["tasks"]), ("method", sweep["methods"]), ("seed", sweep["seeds"])):
+    for column, known in (("task", sweep["tasks"]), ("method", sweep["methods"])):
         unknown = sorted(set(scores[column]) - set(known))
         if unknown:
             raise ValueError(f"{path} has {column}s {unknown} that sweep {sweep['name']!r} does not have: {list(known)}")
@@ -132,6 +132,43 @@ def trial_scores(scores: Any) -> Any:
 def _format(value: tuple[float, float, float]) -> str:
     point, low, high = value
     return f"{point:.3g} [{low:.3g}, {high:.3g}]"
+
+
+def prediction_interval(scores: np.ndarray, level: float = 0.95) -> tuple[float, float]:
+    """
+    :param scores: one score per seed, at least two
+    :param level: the probability that a further seed's score falls in the interval
+    :return: the interval a further seed's score falls in with probability ``level``, if the seeds' scores are
+        normal draws (Student's t)
+    """
+    import scipy.stats
+
+    scores = np.asarray(scores, dtype=float)
+    if scores.ndim != 1 or len(scores) < 2:
+        raise ValueError(f"a prediction interval needs a 1-d array of at least 2 seeds' scores, got shape {scores.shape}")
+    if not 0 < level < 1:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    n = len(scores)
+    half = scipy.stats.t.ppf((1 + level) / 2, n - 1) * scores.std(ddof=1) * np.sqrt(1 + 1 / n)
+    return float(scores.mean() - half), float(scores.mean() + half)
+
+
+def _prediction(scores: np.ndarray, score_range: Sequence[float] | None) -> tuple[float, float] | None:
+    """:return: the 95% prediction interval of a further seed, clipped to the task's score_range; None below 2 seeds"""
+    if len(scores) < 2:
+        return None
+    low, high = prediction_interval(scores)
+    if score_range:
+        low, high = max(low, score_range[0]), min(high, score_range[1])
+    return low, high
+
+
+def _place(score: float, interval: tuple[float, float] | None) -> str:
+    """:return: where ``score`` lies against ``interval`` (``-`` for none: a cell of one grid seed has no prediction)"""
+    if interval is None:
+        return "-"
+    low, high = interval
+    return "below" if score < low else "above" if score > high else "inside"
 
 
 def _normalised(table: Any, sweep: dict[str, Any]) -> Any:
@@ -245,23 +282,43 @@ def _status(storage: Storage, sweep: dict[str, Any], table: Any) -> tuple[list[s
     return missing, failed
 
 
-def _task_section(table: Any, task: str, methods: list[str], bases: dict[str, str | None], reps: int) -> list[str]:
+def _task_section(
+    table: Any,
+    task: str,
+    methods: list[str],
+    bases: dict[str, str | None],
+    reps: int,
+    seeds: Sequence[int],
+    score_range: Sequence[float] | None = None,
+) -> list[str]:
+    """
+    :param table: one row per trial (:func:`trial_scores`)
+    :param seeds: the grid's seeds: the intervals are theirs; a trial with another seed is checked against them
+    :param score_range: the task's score_range, which bounds the prediction intervals
+    """
+    grid, outside = table[table["seed"].isin(seeds)], table[~table["seed"].isin(seeds)]
     lines = [f"## {task}", "", f"![learning curves](curves_{task}.png)", ""]
     lines += [
-        "| method | n seeds | final IQM [95% CI] | AUC IQM [95% CI] | final success (mean) |",
-        "| --- | --- | --- | --- | --- |",
+        "| method | n seeds | final IQM [95% CI] | AUC IQM [95% CI] | final success (mean) | a further seed's final, AUC "
+        "[95% prediction intervals] |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
+    # method -> score -> (its IQM's CI, its prediction interval)
+    intervals: dict[str, dict[str, tuple[tuple[float, float], tuple[float, float] | None]]] = {}
     for index, method in enumerate(methods):
-        finals = _by_seed(table, task, method, "final")
+        finals = _by_seed(grid, task, method, "final")
         if not finals:
-            lines.append(f"| {method} | 0 | - | - | - |")
+            lines.append(f"| {method} | 0 | - | - | - | - |")
             continue
-        aucs = _by_seed(table, task, method, "auc")
+        aucs = np.array(list(_by_seed(grid, task, method, "auc").values()))
         final = _interval(np.array(list(finals.values()))[:, None], reps, index)
-        auc = _interval(np.array(list(aucs.values()))[:, None], reps, index)
-        successes = [v for v in _by_seed(table, task, method, "final_success").values() if not np.isnan(v)]
+        auc = _interval(aucs[:, None], reps, index)
+        predicted = {"final": _prediction(np.array(list(finals.values())), score_range), "auc": _prediction(aucs, score_range)}
+        intervals[method] = {"final": (final[1:], predicted["final"]), "auc": (auc[1:], predicted["auc"])}
+        successes = [v for v in _by_seed(grid, task, method, "final_success").values() if not np.isnan(v)]
         success = f"{np.mean(successes):.2f}" if successes else "not reported"
-        lines.append(f"| {method} | {len(finals)} | {_format(final)} | {_format(auc)} | {success} |")
+        shown = [f"[{pair[0]:.3g}, {pair[1]:.3g}]" if pair else "-" for pair in predicted.values()]
+        lines.append(f"| {method} | {len(finals)} | {_format(final)} | {_format(auc)} | {success} | {', '.join(shown)} |")
     pairs = [(method, base) for method, base in bases.items() if base is not None and method in methods]
     if pairs:
         lines += [
@@ -270,13 +327,41 @@ def _task_section(table: Any, task: str, methods: list[str], bases: dict[str, st
             "| --- | --- | --- |",
         ]
     for method, base in pairs:
-        x, y = _by_seed(table, task, method, "final"), _by_seed(table, task, base, "final")
-        seeds = sorted(set(x) & set(y))
-        if not seeds:
+        x, y = _by_seed(grid, task, method, "final"), _by_seed(grid, task, base, "final")
+        paired = sorted(set(x) & set(y))
+        if not paired:
             lines.append(f"| {method} over {base} | 0 | - |")
             continue
-        value = _improvement(np.array([[x[s]] for s in seeds]), np.array([[y[s]] for s in seeds]), reps, 0)
-        lines.append(f"| {method} over {base} | {len(seeds)} | {_format(value)} |")
+        value = _improvement(np.array([[x[s]] for s in paired]), np.array([[y[s]] for s in paired]), reps, 0)
+        lines.append(f"| {method} over {base} | {len(paired)} | {_format(value)} |")
+    return [*lines, "", *_outside_section(outside, task, methods, intervals)]
+
+
+def _outside_section(
+    outside: Any,
+    task: str,
+    methods: list[str],
+    intervals: dict[str, dict[str, tuple[tuple[float, float], tuple[float, float] | None]]],
+) -> list[str]:
+    """:return: the trials with a seed outside the grid, each placed against its cell's intervals"""
+    rows = [(method, outside[(outside["task"] == task) & (outside["method"] == method)]) for method in methods]
+    rows = [(method, cell.sort_values("seed")) for method, cell in rows if not cell.empty]
+    if not rows:
+        return []
+    lines = [
+        "Seeds outside the grid, against the grid's intervals (the prediction interval is the one a further seed "
+        "lands in 95% of the time; the IQM's narrows as seeds are added):",
+        "",
+        "| method | seed | final | against its IQM CI, prediction interval | AUC | against its IQM CI, prediction interval |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for method, cell in rows:
+        for seed, final, auc in zip(cell["seed"], cell["final"], cell["auc"], strict=True):
+            places = [
+                ", ".join(_place(score, interval) for interval in intervals.get(method, {}).get(name, (None, None)))
+                for name, score in (("final", final), ("auc", auc))
+            ]
+            lines.append(f"| {method} | {seed} | {final:.3g} | {places[0]} | {auc:.3g} | {places[1]} |")
     return [*lines, ""]
 
 
@@ -341,11 +426,14 @@ def _write_report(storage: Storage, reps: int, earlier: Sequence[str | Path]) ->
         lines += [f"Missing ({len(missing)}): {shown}.", ""]
     if failed:
         lines += [f"Failed (see their error.txt): {', '.join(failed)}.", ""]
+    seeds = list(sweep["seeds"])
     for task in tasks:
-        lines += _task_section(table, task, methods, sweep["bases"], reps)
-        storage.write(f"curves_{task}.png", _plot_curves(scores, task, methods, seed=0))
-    if not table.empty:
-        profiles, notes = _plot_profiles(_normalised(table, sweep), methods, tasks, reps)
+        lines += _task_section(table, task, methods, sweep["bases"], reps, seeds, sweep["tasks"][task].get("score_range"))
+        grid_scores = scores[scores["seed"].isin(seeds)]
+        storage.write(f"curves_{task}.png", _plot_curves(grid_scores, task, methods, seed=0))
+    grid = table[table["seed"].isin(seeds)]
+    if not grid.empty:
+        profiles, notes = _plot_profiles(_normalised(grid, sweep), methods, tasks, reps)
         if notes:
             storage.write("profiles.png", profiles)
             lines += [
