@@ -28,7 +28,7 @@ import pandas as pd
 import sb3_jsrl  # noqa: F401  (registers the package's envs)
 from sb3_jsrl.common.evaluation import evaluate_with_success
 from sb3_jsrl.common.model_loading import load_model
-from sb3_jsrl.sweep.report import _format, _interval, prediction_interval
+from sb3_jsrl.sweep.report import _format, _interval, _prediction
 from sb3_jsrl.sweep.storage import RESULT, open_storage, read_result
 from sb3_jsrl.sweep.trial import _single_env, algorithm_class
 
@@ -92,11 +92,12 @@ def cell_table(rows: list[dict[str, Any]], episodes: int) -> list[str]:
         in_grid = "yes" if row["in_grid"] else "no"
         lines.append(f"| {row['seed']} | {in_grid} | {row['sweep_last']:.2f} | {rate:.2f} [{low:.2f}, {high:.2f}] |")
     grid = np.array([row["successes"] / episodes for row in rows if row["in_grid"]])
-    if len(grid) > 1:
-        low, high = prediction_interval(grid)
+    predicted = _prediction(grid, (0.0, 1.0))  # a success rate; None below 2 grid seeds
+    if predicted is not None:
+        low, high = predicted
         lines.append(
             f"\nGrid seeds: mean {grid.mean():.3f}, sd between seeds {grid.std(ddof=1):.3f} (n = {len(grid)}); "
-            f"95% prediction interval of a further seed [{max(low, 0.0):.2f}, {min(high, 1.0):.2f}]"
+            f"95% prediction interval of a further seed [{low:.2f}, {high:.2f}]"
         )
     return lines
 

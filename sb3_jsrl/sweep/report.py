@@ -306,19 +306,18 @@ def _task_section(
     # method -> score -> (its IQM's CI, its prediction interval)
     intervals: dict[str, dict[str, tuple[tuple[float, float], tuple[float, float] | None]]] = {}
     for index, method in enumerate(methods):
-        finals = _by_seed(grid, task, method, "final")
-        if not finals:
+        finals = np.array(list(_by_seed(grid, task, method, "final").values()))
+        if finals.size == 0:
             lines.append(f"| {method} | 0 | - | - | - | - |")
             continue
         aucs = np.array(list(_by_seed(grid, task, method, "auc").values()))
-        final = _interval(np.array(list(finals.values()))[:, None], reps, index)
-        auc = _interval(aucs[:, None], reps, index)
-        predicted = {"final": _prediction(np.array(list(finals.values())), score_range), "auc": _prediction(aucs, score_range)}
+        final, auc = _interval(finals[:, None], reps, index), _interval(aucs[:, None], reps, index)
+        predicted = {"final": _prediction(finals, score_range), "auc": _prediction(aucs, score_range)}
         intervals[method] = {"final": (final[1:], predicted["final"]), "auc": (auc[1:], predicted["auc"])}
         successes = [v for v in _by_seed(grid, task, method, "final_success").values() if not np.isnan(v)]
         success = f"{np.mean(successes):.2f}" if successes else "not reported"
         shown = [f"[{pair[0]:.3g}, {pair[1]:.3g}]" if pair else "-" for pair in predicted.values()]
-        lines.append(f"| {method} | {len(finals)} | {_format(final)} | {_format(auc)} | {success} | {', '.join(shown)} |")
+        lines.append(f"| {method} | {finals.size} | {_format(final)} | {_format(auc)} | {success} | {', '.join(shown)} |")
     pairs = [(method, base) for method, base in bases.items() if base is not None and method in methods]
     if pairs:
         lines += [
@@ -427,9 +426,9 @@ def _write_report(storage: Storage, reps: int, earlier: Sequence[str | Path]) ->
     if failed:
         lines += [f"Failed (see their error.txt): {', '.join(failed)}.", ""]
     seeds = list(sweep["seeds"])
+    grid_scores = scores[scores["seed"].isin(seeds)]
     for task in tasks:
         lines += _task_section(table, task, methods, sweep["bases"], reps, seeds, sweep["tasks"][task].get("score_range"))
-        grid_scores = scores[scores["seed"].isin(seeds)]
         storage.write(f"curves_{task}.png", _plot_curves(grid_scores, task, methods, seed=0))
     grid = table[table["seed"].isin(seeds)]
     if not grid.empty:
