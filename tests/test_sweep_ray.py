@@ -155,3 +155,33 @@ def test_ctrl_c_loses_only_the_trials_in_flight_and_the_next_run_continues(clust
     second = run_sweep(load_spec(spec_file), storage, quiet=True)
     assert not second.interrupted and second.skipped == first.finished and second.finished == 3 - first.finished
     assert all(read_result(storage, trial_key("lock4", "loop", seed)) is not None for seed in range(3))
+
+
+def test_a_run_counts_only_the_trials_it_finished_beside_another_sweep_on_the_same_storage(cluster: str, tmp_path: Path):
+    """Another sweep finishes a trial after this run's scan: this run finds it done and does not count it as its own."""
+    storage = tmp_path / "runs"
+    busy = {**SPEC, "seeds": [0, 1, 2], "methods": {"loop": {"algo": "dqn"}}, "trial_kind": "busy", "busy_seconds": 4}
+    spec = load_spec_from(tmp_path, busy)
+    done: dict[str, object] = {}
+    thread = threading.Thread(target=lambda: done.update(summary=run_sweep(spec, storage, max_concurrent=1, quiet=True)))
+    thread.start()
+    while not (Path(trial_dir(storage, "lock4", "loop", 0)) / "claim.json").exists():
+        time.sleep(0.05)
+    # While the run holds seed 0 (4 s) and then seed 1 (4 s more), another process runs seed 2 (4 s).
+    assert execute_trial(spec.trial_config("lock4", "loop", 2), str(storage), "", owner="other")["status"] == "finished"
+    thread.join()
+    summary = done["summary"]
+    assert (summary.finished, summary.finished_elsewhere, summary.skipped) == (2, 1, 0)
+    # The spec changed: refused, then run again on request.
+    changed = load_spec_from(tmp_path, {**busy, "busy_seconds": 0.5})
+    with pytest.raises(ValueError, match=r"(?s)holds 3 finished trials .* busy_seconds: 4.0 -> 0.5 \(recorded -> spec\)"):
+        run_sweep(changed, storage, quiet=True)
+    again = run_sweep(changed, storage, quiet=True, rerun_changed=True)
+    assert (again.finished, again.rerun, again.skipped) == (3, 3, 0)
+    assert all(read_result(storage, trial_key("lock4", "loop", s))["config"]["busy_seconds"] == 0.5 for s in range(3))
+
+
+def load_spec_from(folder: Path, raw: dict) -> object:
+    path = folder / "spec.yml"
+    path.write_text(yaml.safe_dump(raw))
+    return load_spec(path)

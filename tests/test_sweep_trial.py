@@ -12,7 +12,7 @@ import torch as th
 import yaml
 
 from sb3_jsrl.cli import main
-from sb3_jsrl.sweep import execute_trial, open_storage, read_result, spec_from_dict, trial_dir, trial_key
+from sb3_jsrl.sweep import SweepSpec, execute_trial, open_storage, read_result, spec_from_dict, trial_dir, trial_key
 from sb3_jsrl.sweep.progress import Progress
 from sb3_jsrl.sweep.report import prediction_interval, write_report
 from sb3_jsrl.sweep.storage import CLAIM, STALE_CLAIM_SECONDS, Storage, acquire_claim, release_claim
@@ -278,9 +278,12 @@ def test_progress_line_counts_and_estimate():
 
 
 def _fake_result(storage: Path, task: str, method: str, seed: int, curve: list) -> None:
+    """A trial's result.json with the config the storage's recorded spec gives it, and the curve given."""
     directory = Path(trial_dir(storage, task, method, seed))
     directory.mkdir(parents=True)
-    result = {"complete": True, "task": task, "method": method, "seed": seed, "curve": curve}
+    record = json.loads((storage / "sweep.json").read_text())["spec"] if (storage / "sweep.json").exists() else None
+    config = SweepSpec.from_record(record, "sweep.json").trial_config(task, method, seed) if record else None
+    result = {"complete": True, "task": task, "method": method, "seed": seed, "curve": curve, "config": config}
     (directory / "result.json").write_text(json.dumps(result))
 
 

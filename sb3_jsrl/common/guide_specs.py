@@ -148,6 +148,21 @@ def _load_model_file(algorithm: type[BaseAlgorithm]) -> GuideLoader:
     return load
 
 
+def guide_file(spec: str, base_dir: str | None = None) -> Path | None:
+    """
+    :param spec: a guide spec (see :func:`load_guide`)
+    :param base_dir: folder that relative paths resolve against (default: the current working directory)
+    :return: the file a ``"KIND:path"`` spec names, resolved as :func:`load_guide` resolves it; ``None`` for a
+        scripted guide (``"name"``)
+    :raises FileNotFoundError: for a file that does not exist
+    """
+    if not isinstance(spec, str):
+        raise TypeError(f"A guide spec must be a string, got {type(spec).__name__}")
+    head = spec.partition("?")[0]
+    _, separator, path = head.partition(":")
+    return _resolve_path(path, base_dir, spec) if separator else None
+
+
 def load_guide(spec: str, base_dir: str | None = None, venv: VecEnv | None = None, trusted: bool = False) -> Any:
     """
     Build the guide a spec string names (see this module's docstring for the grammar).

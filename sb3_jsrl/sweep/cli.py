@@ -34,6 +34,12 @@ def add_sweep_subcommand(subparsers: Any) -> None:
     run.add_argument("--max-concurrent", type=_positive, default=None, help="at most this many trials at once")
     run.add_argument("--max-failures", type=_non_negative, default=1, help="retries of a failing trial (default 1)")
     run.add_argument("--quiet", action="store_true", help="no progress line")
+    run.add_argument(
+        "--rerun-changed",
+        action="store_true",
+        help="run again the finished trials whose recorded settings differ from the spec's (without it, such trials "
+        "make the run refuse to start)",
+    )
     run.set_defaults(run=_run)
 
     trial = commands.add_parser("trial", help="run one trial alone, in this process (the same files as in a sweep)")
@@ -42,6 +48,9 @@ def add_sweep_subcommand(subparsers: Any) -> None:
     trial.add_argument("--method", required=True)
     trial.add_argument("--seed", type=int, required=True)
     trial.add_argument("--storage", required=True, help="results folder or object-store URI")
+    trial.add_argument(
+        "--rerun-changed", action="store_true", help="run it again if it finished with settings other than the spec's"
+    )
     trial.set_defaults(run=_trial)
 
     report = commands.add_parser("report", help="IQM, bootstrap CIs, profiles and curves of a sweep's results")
@@ -54,6 +63,11 @@ def add_sweep_subcommand(subparsers: Any) -> None:
         metavar="SCORES_CSV",
         help="scores.csv of an earlier report of this sweep (a storage that is gone or elsewhere): its trials that the "
         "storage does not hold are reported too; repeatable",
+    )
+    report.add_argument(
+        "--strict",
+        action="store_true",
+        help="fail (and write nothing) if any result file is refused, instead of reporting without it",
     )
     report.set_defaults(run=_report)
 
@@ -69,33 +83,43 @@ def _run(args: argparse.Namespace) -> None:
         max_concurrent=args.max_concurrent,
         max_failures=args.max_failures,
         quiet=args.quiet,
+        rerun_changed=args.rerun_changed,
     )
     if summary.interrupted:
         print(f"interrupted: the trials in flight are lost; run the same command to continue ({shlex.quote(args.storage)})")
         raise SystemExit(130)
+    rerun = f" ({summary.rerun} of them again, with the spec's settings)" if summary.rerun else ""
+    elsewhere = f", {summary.finished_elsewhere} by another sweep meanwhile" if summary.finished_elsewhere else ""
+    changed = f", {len(summary.changed_cells)} by another sweep with other settings" if summary.changed_cells else ""
     print(
-        f"{summary.finished} trials finished now, {summary.skipped} before, {summary.failed} failed, "
-        f"{summary.held} left to another sweep; report: sb3-jsrl sweep report {shlex.quote(args.storage)}"
+        f"{summary.finished} trials finished now{rerun}, {summary.skipped} before{elsewhere}{changed}, {summary.failed} "
+        f"failed, {summary.held} left to another sweep; report: sb3-jsrl sweep report {shlex.quote(args.storage)}"
     )
-    if summary.failed:
+    if summary.failed or summary.changed_cells:
         raise SystemExit(1)
 
 
 def _trial(args: argparse.Namespace) -> None:
     import uuid
 
-    from sb3_jsrl.sweep.runner import record_spec
+    from sb3_jsrl.sweep.runner import changed_message, changed_trials, record_spec
     from sb3_jsrl.sweep.spec import load_spec
     from sb3_jsrl.sweep.storage import open_storage, trial_dir
     from sb3_jsrl.sweep.trial import execute_trial, trial_command
 
     spec = load_spec(args.spec)
-    config = spec.trial_config(args.task, args.method, args.seed)
+    cell = (args.task, args.method, args.seed)
+    config = spec.trial_config(*cell)
     storage = open_storage(args.storage)
-    record_spec(spec, storage)  # so that a report can be made of cells run one by one
     command = trial_command(args.spec, args.task, args.method, args.seed, args.storage)
-    outcome = execute_trial(config, storage.portable, command, owner=uuid.uuid4().hex)
+    _, changed = changed_trials(spec, storage, [cell])
+    if changed and not args.rerun_changed:
+        raise ValueError(changed_message(storage, changed, command))
+    record_spec(spec, storage)  # so that a report can be made of cells run one by one
+    outcome = execute_trial(config, storage.portable, command, owner=uuid.uuid4().hex, rerun_changed=args.rerun_changed)
     directory = trial_dir(storage, args.task, args.method, args.seed)
+    if outcome["status"] == "changed":  # another process finished it meanwhile, with other settings
+        raise ValueError(changed_message(storage, {cell: outcome["changes"]}, command))
     messages = {
         "finished": f"wrote {directory}/result.json",
         "skipped": f"{directory} is finished already (delete its result.json to run it again)",
@@ -110,4 +134,4 @@ def _trial(args: argparse.Namespace) -> None:
 def _report(args: argparse.Namespace) -> None:
     from sb3_jsrl.sweep.report import write_report
 
-    print(write_report(args.storage, reps=args.reps, earlier=args.earlier))
+    print(write_report(args.storage, reps=args.reps, earlier=args.earlier, strict=args.strict))

@@ -3,7 +3,6 @@ profiles and learning curves of a sweep's results, as report.md, scores.csv and 
 
 import contextlib
 import io
-import json
 import shlex
 import warnings
 from collections.abc import Iterator, Sequence
@@ -12,39 +11,64 @@ from typing import Any
 
 import numpy as np
 
-from sb3_jsrl.sweep.storage import ERROR, RESULT, Storage, open_storage, read_result, trial_key
+from sb3_jsrl.sweep.curricula import curricula_csv, stage_table
+from sb3_jsrl.sweep.records import Records, load_records, read_sweep
+from sb3_jsrl.sweep.storage import ERROR, Storage, open_storage, trial_key
 
 _SCORE_COLUMNS = ["task", "method", "seed", "timestep", "mean_return", "success_rate"]
 _CURVE_REPS = 500  # per evaluation step: a curve costs n_evaluations bootstraps
 _PROFILE_TAUS = 51
+#: (line style, marker) per method in the curves: methods whose curves overlap stay apart
+_CURVE_STYLES: list[tuple[Any, str]] = [
+    ("-", "o"),
+    ("--", "s"),
+    (":", "^"),
+    ("-.", "D"),
+    ((0, (5, 1, 1, 1)), "v"),
+    ((0, (1, 3)), "P"),
+]
+_CURVE_MARKERS = 8  # markers per curve, however many evaluations it has
 
 
-def load_scores(storage: str | Path | Storage) -> Any:
-    """
-    :param storage: a sweep's results folder or object-store URI
-    :return: a pandas DataFrame, one row per trial and evaluation: task, method, seed, timestep, mean_return,
-        success_rate (NaN when the env reports none)
-    """
+def _scores_frame(results: dict[tuple[str, str, int], dict[str, Any]]) -> Any:
+    """:return: the tidy scores of the accepted results, one row per trial and evaluation, trials in order"""
     import pandas as pd
 
-    store = open_storage(storage)
-    rows = []
-    for key in store.find("trials", RESULT):
-        result = read_result(store, key.rsplit("/", 1)[0])
-        if result is None:
-            continue
-        for timestep, mean_return, success_rate in result["curve"]:
-            rows.append(
-                {
-                    "task": result["task"],
-                    "method": result["method"],
-                    "seed": result["seed"],
-                    "timestep": timestep,
-                    "mean_return": mean_return,
-                    "success_rate": np.nan if success_rate is None else success_rate,
-                }
-            )
+    rows = [
+        {
+            "task": task,
+            "method": method,
+            "seed": seed,
+            "timestep": timestep,
+            "mean_return": mean_return,
+            "success_rate": np.nan if success_rate is None else success_rate,
+        }
+        for (task, method, seed), result in sorted(results.items())
+        for timestep, mean_return, success_rate in result["curve"]
+    ]
     return pd.DataFrame(rows, columns=_SCORE_COLUMNS)
+
+
+def _read_records(store: Storage) -> tuple[dict[str, Any] | None, Records]:
+    record, spec = read_sweep(store) if store.exists("sweep.json") else (None, None)
+    return record, load_records(store, record, spec)
+
+
+def load_scores(storage: str | Path | Storage, strict: bool = False) -> Any:
+    """
+    :param storage: a sweep's results folder or object-store URI
+    :param strict: raise if any result file is refused (default: leave it out, with a warning naming it)
+    :return: a pandas DataFrame, one row per trial and evaluation: task, method, seed, timestep, mean_return,
+        success_rate (NaN when the env reports none), of every result.json that passes the report's checks
+        (:func:`~sb3_jsrl.sweep.records.check_result`)
+    """
+    _, records = _read_records(open_storage(storage))
+    if records.refused:
+        message = f"{len(records.refused)} refused: " + "; ".join(map(str, records.refused))
+        if strict:
+            raise ValueError(message)
+        warnings.warn(message, stacklevel=2)
+    return _scores_frame(records.results)
 
 
 def _trial_keys(frame: Any) -> set[tuple[str, str, int]]:
@@ -61,15 +85,50 @@ def _earlier_scores(path: str | Path, sweep: dict[str, Any], held: set[tuple[str
     """
     import pandas as pd
 
-    scores = pd.read_csv(path, dtype={"task": str, "method": str})  # a task named "10" is a name, not a number
+    try:
+        scores = pd.read_csv(path, dtype={"task": str, "method": str})  # a task named "10" is a name, not a number
+    except (OSError, ValueError, pd.errors.ParserError) as error:  # EmptyDataError is a ValueError
+        raise ValueError(f"--earlier {path}: cannot be read as a sweep report's scores.csv ({error})") from None
     if list(scores.columns) != _SCORE_COLUMNS:
         raise ValueError(f"{path} has the columns {list(scores.columns)}, expected a sweep report's {_SCORE_COLUMNS}")
     for column, known in (("task", sweep["tasks"]), ("method", sweep["methods"])):
         unknown = sorted(set(scores[column]) - set(known))
         if unknown:
             raise ValueError(f"{path} has {column}s {unknown} that sweep {sweep['name']!r} does not have: {list(known)}")
+    _check_earlier_values(scores, path)
     keys = zip(scores["task"], scores["method"], scores["seed"], strict=True)
     return scores[[key not in held for key in keys]]
+
+
+def _check_earlier_values(scores: Any, path: str | Path) -> None:
+    """:raises ValueError: naming the file and the line, for a value a sweep's scores.csv cannot hold, or a repeat"""
+
+    def whole(value: Any) -> bool:
+        return isinstance(value, (int, np.integer)) and not isinstance(value, bool) and bool(value >= 0)
+
+    def finite(value: Any) -> bool:
+        return isinstance(value, (int, float, np.number)) and not isinstance(value, bool) and bool(np.isfinite(value))
+
+    def rate(value: Any) -> bool:
+        return (finite(value) and 0 <= value <= 1) or (isinstance(value, float) and bool(np.isnan(value)))
+
+    seen = set()
+    for line, (task, method, seed, timestep, mean_return, success) in enumerate(scores.itertuples(index=False), start=2):
+        problems = [
+            f"{name} {value!r} is not {expected}"
+            for name, value, holds, expected in (
+                ("seed", seed, whole(seed), "a whole number >= 0"),
+                ("timestep", timestep, whole(timestep), "a whole number >= 0"),
+                ("mean_return", mean_return, finite(mean_return), "a finite number"),
+                ("success_rate", success, rate(success), "blank or in [0, 1]"),
+            )
+            if not holds
+        ]
+        if (task, method, seed, timestep) in seen:
+            problems.append(f"({task}, {method}, seed {seed}, timestep {timestep}) is on an earlier line too")
+        if problems:
+            raise ValueError(f"{path}, line {line}: {'; '.join(problems)}")
+        seen.add((task, method, seed, timestep))
 
 
 @contextlib.contextmanager
@@ -82,7 +141,10 @@ def _seeded_global_rng(seed: int) -> Iterator[None]:
     state = np.random.get_state()
     np.random.seed(seed)
     try:
-        yield
+        with warnings.catch_warnings():
+            # rliable passes arch a RandomState the old way; arch warns on every bootstrap.
+            warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
+            yield
     finally:
         np.random.set_state(state)
 
@@ -197,7 +259,14 @@ def _png(figure: Any) -> bytes:
     return buffer.getvalue()
 
 
-def _plot_curves(scores: Any, task: str, methods: list[str], seed: int) -> bytes:
+def curves_figure(scores: Any, task: str, methods: list[str], seed: int) -> Any:
+    """
+    :param scores: the tidy scores of the grid's seeds
+    :param task: the task drawn
+    :param methods: the sweep's methods, each with its own colour, line style and markers
+    :param seed: the seed of the bootstraps
+    :return: the matplotlib figure of the task's IQM learning curves with 95% CI bands
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -220,24 +289,31 @@ def _plot_curves(scores: Any, task: str, methods: list[str], seed: int) -> bytes
 
         point, interval = _interval_estimates({method: data}, iqm_per_step, _CURVE_REPS, seed)
         steps = curves.columns.to_numpy()
-        axes.plot(steps, point[method], color=f"C{colour}", label=f"{method} (n={curves.shape[0]})")
+        style, marker = _CURVE_STYLES[colour % len(_CURVE_STYLES)]
+        axes.plot(
+            steps,
+            point[method],
+            color=f"C{colour}",
+            linestyle=style,
+            marker=marker,
+            markevery=max(1, len(steps) // _CURVE_MARKERS),
+            markersize=4,
+            label=f"{method} (n={curves.shape[0]})",
+        )
         axes.fill_between(steps, interval[method][0], interval[method][1], color=f"C{colour}", alpha=0.2)
     axes.set(xlabel="environment steps", ylabel="IQM return, learner alone", title=f"{task}: IQM, 95% CI")
     axes.grid(alpha=0.3)
     if axes.lines:  # a task of a partial sweep may have no curve yet
         axes.legend()
     figure.tight_layout()
-    return _png(figure)
+    return figure
 
 
-def _plot_profiles(normalised: Any, methods: list[str], tasks: list[str], reps: int) -> tuple[bytes, list[str]]:
-    """Performance profiles over tasks, each method on the seeds it finished on every task; :return: the PNG, the notes"""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from rliable import library, plot_utils
-
+def _profile_scores(normalised: Any, methods: list[str], tasks: list[str]) -> tuple[dict[str, np.ndarray], list[str], str]:
+    """
+    :return: each method's normalised final scores (seeds x tasks) on the seeds it finished on every task, a note
+        per method, and why no profile can be drawn (empty when one can)
+    """
     score_dict, notes = {}, []
     for method in methods:
         per_task = [_by_seed(normalised, task, method, "normalised") for task in tasks]
@@ -246,26 +322,58 @@ def _plot_profiles(normalised: Any, methods: list[str], tasks: list[str], reps: 
             score_dict[method] = np.array([[scores[s] for scores in per_task] for s in seeds])
             notes.append(f"{method}: {len(seeds)} seeds")
     if not score_dict:
-        return b"", []
+        lacking = [task for task in tasks if normalised[normalised["task"] == task].empty]
+        where = f" (no trial of {', '.join(lacking)} yet)" if lacking else ""
+        return {}, [], f"no method has finished a grid seed on every task{where}, so there is no run to profile"
+    values = np.concatenate([scores.ravel() for scores in score_dict.values()])
+    if np.all(values == values[0]):
+        return (
+            score_dict,
+            notes,
+            (
+                f"every run's normalised final score is {values[0]:.3g} (on every task all finals are equal and no "
+                f"score_range is given): each profile would be the same flat line"
+            ),
+        )
+    return score_dict, notes, ""
+
+
+def _plot_profiles(score_dict: dict[str, np.ndarray], methods: list[str], reps: int) -> bytes:
+    """
+    :param score_dict: method -> normalised final scores, seeds x tasks
+    :param methods: the sweep's methods, whose order gives each its colour and line style, as in the curves
+    :param reps: bootstrap resamples
+    :return: the PNG of rliable's performance profiles
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from rliable import library, plot_utils
+
     taus = np.linspace(0.0, 1.0, _PROFILE_TAUS)
     with _seeded_global_rng(0):
         profiles, cis = library.create_performance_profile(score_dict, taus, reps=reps)
-    colours = {method: f"C{index}" for index, method in enumerate(score_dict)}
+    index = {method: methods.index(method) for method in score_dict}
+    colours = {method: f"C{index[method]}" for method in score_dict}
+    styles = {method: _CURVE_STYLES[index[method] % len(_CURVE_STYLES)][0] for method in score_dict}
     figure, axes = plt.subplots(figsize=(6.5, 4), dpi=100)
     plot_utils.plot_performance_profiles(
         profiles,
         taus,
         performance_profile_cis=cis,
         colors=colours,
+        linestyles=styles,
         xlabel=r"normalised final score $\tau$",
         ylabel=r"fraction of runs with score $> \tau$",
         labelsize="large",
         ticklabelsize="medium",
         ax=axes,
     )
-    axes.legend(handles=[plt.Line2D([0], [0], color=colour) for colour in colours.values()], labels=list(colours))
+    handles = [plt.Line2D([0], [0], color=colours[method], linestyle=styles[method]) for method in score_dict]
+    axes.legend(handles=handles, labels=list(score_dict))
     figure.tight_layout()
-    return _png(figure), notes
+    return _png(figure)
 
 
 def _status(storage: Storage, sweep: dict[str, Any], table: Any) -> tuple[list[str], list[str]]:
@@ -364,33 +472,35 @@ def _outside_section(
     return [*lines, ""]
 
 
-def write_report(storage: str | Path | Storage, reps: int = 2000, earlier: Sequence[str | Path] = ()) -> str:
+def write_report(
+    storage: str | Path | Storage, reps: int = 2000, earlier: Sequence[str | Path] = (), strict: bool = False
+) -> str:
     """
-    Write ``report.md``, ``scores.csv``, ``curves_<task>.png`` and ``profiles.png`` into the sweep's storage. Works on
-    a partial sweep: the report names the trials that are missing or failed.
+    Write ``report.md``, ``scores.csv``, ``curricula.csv``, ``curves_<task>.png`` and ``profiles.png`` into the
+    sweep's storage. Works on a partial sweep: the report names the trials that are missing or failed. Every
+    ``result.json`` is checked against its folder, the spec and itself (:func:`~sb3_jsrl.sweep.records.check_result`);
+    a file that fails is left out and named with the reason.
 
     :param storage: a sweep's results folder or object-store URI (with the ``sweep.json`` that ``sweep run`` writes)
     :param reps: bootstrap resamples of each confidence interval
     :param earlier: ``scores.csv`` files of earlier reports of the same sweep (from a storage that is gone or on
         another machine): their trials that the storage does not hold are reported too, and counted as such
+    :param strict: raise ``ValueError`` (and write nothing) if any file is refused
     :return: the text of report.md
     """
-    with warnings.catch_warnings():
-        # rliable passes arch a RandomState the old way; arch warns on every bootstrap.
-        warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
-        return _write_report(open_storage(storage), reps, earlier)
+    return _write_report(open_storage(storage), reps, earlier, strict)
 
 
-def _write_report(storage: Storage, reps: int, earlier: Sequence[str | Path]) -> str:
+def _write_report(storage: Storage, reps: int, earlier: Sequence[str | Path], strict: bool) -> str:
     import pandas as pd
 
-    record = storage.read_text("sweep.json")
-    if record is None:
-        raise FileNotFoundError(
-            f"{storage.locate('sweep.json')} does not exist: is {storage.locate()} the --storage of a sweep run?"
+    sweep, spec_record = read_sweep(storage)
+    records = load_records(storage, sweep, spec_record)
+    if strict and records.refused:
+        raise ValueError(
+            f"--strict: {len(records.refused)} files of {storage.locate()} refused: " + "; ".join(map(str, records.refused))
         )
-    sweep = json.loads(record)
-    scores = load_scores(storage)
+    scores = _scores_frame(records.results)
     origins = []
     for path in earlier:
         rows = _earlier_scores(path, sweep, _trial_keys(scores))
@@ -399,6 +509,7 @@ def _write_report(storage: Storage, reps: int, earlier: Sequence[str | Path]) ->
         if trials:  # pandas deprecates concatenating an empty frame (a storage with no results yet)
             scores = rows.reset_index(drop=True) if scores.empty else pd.concat([scores, rows], ignore_index=True)
     storage.write("scores.csv", scores.to_csv(index=False))
+    storage.write("curricula.csv", curricula_csv(records.states))
     methods, tasks = list(sweep["methods"]), list(sweep["tasks"])
     table = trial_scores(scores) if not scores.empty else scores.assign(final=[], auc=[], final_success=[])
     missing, failed = _status(storage, sweep, table)
@@ -418,6 +529,19 @@ def _write_report(storage: Storage, reps: int, earlier: Sequence[str | Path]) ->
         f"this report: `sb3-jsrl sweep report {quoted}{earlier_options}`.",
         "",
     ]
+    if not records.configs_checked:
+        lines += [
+            "The trials' configs were not checked against the spec: this sweep.json (from sb3-jsrl before 0.2) "
+            "does not record it; `sweep run` writes it anew.",
+            "",
+        ]
+    if records.refused:
+        lines += [
+            f"Refused ({len(records.refused)} files, left out of this report; `--strict` makes this an error):",
+            "",
+            *[f"- `{refusal.file}`: {refusal.reason}" for refusal in records.refused],
+            "",
+        ]
     if origins:
         lines += [f"Trials this storage does not hold, from earlier reports' scores: {'; '.join(origins)}.", ""]
     if missing:
@@ -429,21 +553,32 @@ def _write_report(storage: Storage, reps: int, earlier: Sequence[str | Path]) ->
     grid_scores = scores[scores["seed"].isin(seeds)]
     for task in tasks:
         lines += _task_section(table, task, methods, sweep["bases"], reps, seeds, sweep["tasks"][task].get("score_range"))
-        storage.write(f"curves_{task}.png", _plot_curves(grid_scores, task, methods, seed=0))
-    grid = table[table["seed"].isin(seeds)]
-    if not grid.empty:
-        profiles, notes = _plot_profiles(_normalised(grid, sweep), methods, tasks, reps)
-        if notes:
-            storage.write("profiles.png", profiles)
-            lines += [
-                "## Performance profiles over tasks",
-                "",
-                "![performance profiles](profiles.png)",
-                "",
-                f"Final scores normalised per task (by its score_range, else by the lowest and highest final score of "
-                f"the task); each method on the seeds it finished on every task ({'; '.join(notes)}).",
-                "",
-            ]
+        lines += stage_table(task, records.results, records.states)
+        storage.write(f"curves_{task}.png", _png(curves_figure(grid_scores, task, methods, seed=0)))
+    lines += _profiles_section(storage, table[table["seed"].isin(seeds)], sweep, methods, tasks, reps)
     text = "\n".join(lines)
     storage.write("report.md", text)
     return text
+
+
+def _profiles_section(
+    storage: Storage, grid: Any, sweep: dict[str, Any], methods: list[str], tasks: list[str], reps: int
+) -> list[str]:
+    """Draw ``profiles.png`` (or remove an earlier one that no longer holds); :return: the report's lines about it"""
+    lines = ["## Performance profiles over tasks", ""]
+    if grid.empty:
+        storage.remove("profiles.png")
+        return [*lines, "No profile: no trial of the grid's seeds has finished yet.", ""]
+    score_dict, notes, empty = _profile_scores(_normalised(grid, sweep), methods, tasks)
+    if empty:
+        storage.remove("profiles.png")
+        return [*lines, f"No profile: {empty}.", ""]
+    storage.write("profiles.png", _plot_profiles(score_dict, methods, reps))
+    return [
+        *lines,
+        "![performance profiles](profiles.png)",
+        "",
+        f"Final scores normalised per task (by its score_range, else by the lowest and highest final score of "
+        f"the task); each method on the seeds it finished on every task ({'; '.join(notes)}).",
+        "",
+    ]

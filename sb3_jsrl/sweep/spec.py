@@ -2,6 +2,7 @@
 
 import ast
 import dataclasses
+import hashlib
 import inspect
 import json
 import math
@@ -59,6 +60,26 @@ class SweepSpec:
     busy_seconds: float = 1.0
     path: str | None = None
     stop_at_success: float | None = None
+
+    def to_record(self) -> dict[str, Any]:
+        """:return: the resolved spec as JSON-safe data, which :meth:`from_record` turns back into this spec"""
+        return {**dataclasses.asdict(self), "seeds": list(self.seeds)}
+
+    @classmethod
+    def from_record(cls, record: Any, where: str) -> "SweepSpec":
+        """
+        :param record: what :meth:`to_record` returned (``sweep.json``'s ``spec``)
+        :param where: the file it was read from, for the error
+        :return: the spec it records
+        """
+        fields = {field.name for field in dataclasses.fields(cls)}
+        if not isinstance(record, dict) or set(record) != fields:
+            keys = sorted(record) if isinstance(record, dict) else type(record).__name__
+            raise ValueError(f"{where}: its spec record has {keys}, expected the keys {sorted(fields)}")
+        spec = cls(**{**record, "seeds": tuple(_check_seeds(record["seeds"]))})
+        for name in ("tasks", "methods", "resources"):
+            _mapping(getattr(spec, name), f"{where}: spec.{name}")
+        return spec
 
     def cells(self) -> list[tuple[str, str, int]]:
         """:return: every trial as (task, method, seed), task-major, in the spec's order"""
@@ -124,6 +145,54 @@ class SweepSpec:
             "eval": {"freq": self.eval_freq, "episodes": self.eval_episodes, "stop_at_success": self.stop_at_success},
             "resources": self.resources,
         }
+
+
+#: Config keys that say where and how a trial is scheduled, not what it computes: a change keeps its result.
+_SCHEDULING_KEYS = ("resources",)
+
+
+def config_hash(config: dict[str, Any]) -> str:
+    """
+    :param config: a resolved trial config (:meth:`SweepSpec.trial_config`)
+    :return: the sha256 of what the trial computes: the config without its scheduling keys (``resources``), as
+        canonical JSON
+    """
+    kept = {key: value for key, value in config.items() if key not in _SCHEDULING_KEYS}
+    return hashlib.sha256(json.dumps(kept, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def _flatten(value: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(value, dict) and value:
+        flat: dict[str, Any] = {}
+        for key, item in value.items():
+            flat.update(_flatten(item, f"{prefix}.{key}" if prefix else str(key)))
+        return flat
+    return {prefix: value}
+
+
+def config_changes(recorded: Any, config: dict[str, Any]) -> list[str]:
+    """
+    :param recorded: the config a finished trial recorded in its result.json
+    :param config: the config the spec resolves for that trial now
+    :return: every setting that differs, as ``"key: recorded -> now"`` (dotted keys; a key one side lacks and the
+        other holds as ``null`` is no change: an option added to sb3-jsrl after the trial ran, left unset); empty when
+        they agree
+    """
+    if not isinstance(recorded, dict):
+        return [f"config: not recorded ({type(recorded).__name__}) -> the spec's"]
+    old, new = _flatten({k: v for k, v in recorded.items() if k not in _SCHEDULING_KEYS}), _flatten(
+        {k: v for k, v in config.items() if k not in _SCHEDULING_KEYS}
+    )
+    unset: tuple[Any, ...] = (None, {})
+    changes = []
+    for key in sorted(set(old) | set(new)):
+        if (key not in old and new[key] in unset) or (key not in new and old[key] in unset):
+            continue
+        if key in old and key in new and old[key] == new[key]:
+            continue
+        shown = [json.dumps(side[key]) if key in side else "(absent)" for side in (old, new)]
+        changes.append(f"{key}: {shown[0]} -> {shown[1]}")
+    return changes
 
 
 def _substitute(value: Any, values: dict[str, str], where: str) -> Any:

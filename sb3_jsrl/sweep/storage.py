@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 RESULT = "result.json"
+JSRL_STATE = "jsrl_state.json"
 ERROR = "error.txt"
 CLAIM = "claim.json"
 #: A claim whose heartbeat is older than this is taken over (its holder died without releasing it).
@@ -208,11 +209,16 @@ def _read_claim(storage: Storage, key: str) -> dict[str, Any] | None:
 
 
 def _is_live(storage: Storage, key: str) -> bool:
-    """:return: whether the trial's claim is held: its heartbeat is fresh and its process not known to be dead"""
+    """
+    :return: whether the trial's claim is held: its heartbeat is within ``STALE_CLAIM_SECONDS`` of now (either
+        side) and its process is not known to be dead
+    """
     claim = _read_claim(storage, key)
     age = storage.age(f"{key}/{CLAIM}")
-    # An unreadable claim is one being written (a folder's exclusive create comes before its content): held.
-    return age is not None and age < STALE_CLAIM_SECONDS and (claim is None or not _holder_is_dead(claim))
+    # An unreadable claim is one being written (a folder's exclusive create comes before its content): held. A
+    # heartbeat as far in the future as a stale one is in the past comes from a clock that is wrong: it would
+    # otherwise be held until that time came.
+    return age is not None and abs(age) < STALE_CLAIM_SECONDS and (claim is None or not _holder_is_dead(claim))
 
 
 def acquire_claim(storage: Storage, key: str, owner: str) -> bool:

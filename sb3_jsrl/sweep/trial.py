@@ -2,6 +2,7 @@
 
 import copy
 import functools
+import hashlib
 import importlib.metadata
 import json
 import os
@@ -27,9 +28,12 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from sb3_jsrl.common.callbacks import JSRLCallback
 from sb3_jsrl.common.evaluation import evaluate_with_success
+from sb3_jsrl.common.guide_specs import guide_file
 from sb3_jsrl.sweep.policies import SWEEP_POLICIES
+from sb3_jsrl.sweep.spec import config_changes, config_hash
 from sb3_jsrl.sweep.storage import (
     HEARTBEAT_SECONDS,
+    JSRL_STATE,
     RESULT,
     Storage,
     acquire_claim,
@@ -147,14 +151,16 @@ def _single_env(config: dict[str, Any], seed: int) -> VecEnv:
     return env
 
 
-def train(config: dict[str, Any], storage: Storage, key: str) -> Curve:
+def train(config: dict[str, Any], storage: Storage, key: str) -> tuple[Curve, bytes | None]:
     """
-    Train one trial and save its model (``model.zip``) and, for a JSRL method, ``jsrl_state.json`` into its folder.
+    Train one trial and save its model (``model.zip``) and, for a JSRL method, ``jsrl_state.json`` (the model's
+    ``jsrl_state`` after ``learn``: the curriculum, the guide's steps, its measurement) into its folder.
 
     :param config: a resolved trial config (:meth:`SweepSpec.trial_config`)
     :param storage: the sweep's storage
     :param key: the trial's key
-    :return: the evaluation curve, ``[[timestep, mean_return, success_rate_or_null], ...]``
+    :return: the evaluation curve, ``[[timestep, mean_return, success_rate_or_null], ...]``, and the content of
+        ``jsrl_state.json`` (``None`` without JSRL)
     """
     seed = config["seed"]
     # Offset seeds keep the three envs' episodes distinct from one another.
@@ -185,9 +191,31 @@ def train(config: dict[str, Any], storage: Storage, key: str) -> Curve:
     with tempfile.TemporaryDirectory() as local:
         model.save(Path(local, "model.zip"))
         storage.write(f"{key}/model.zip", Path(local, "model.zip").read_bytes())
-    if jsrl is not None:
-        storage.write(f"{key}/jsrl_state.json", json.dumps(model.jsrl_state, indent=1))  # type: ignore[attr-defined]
-    return evaluation.curve
+    if jsrl is None:
+        return evaluation.curve, None
+    state = json.dumps(model.jsrl_state, indent=1).encode()  # type: ignore[attr-defined]
+    storage.write(f"{key}/{JSRL_STATE}", state)
+    return evaluation.curve, state
+
+
+def guide_record(config: dict[str, Any]) -> dict[str, Any] | None:
+    """
+    :param config: a resolved trial config
+    :return: its guide spec, the file the spec names (resolved as the trial resolves it, from the working folder)
+        and that file's sha256, ``None`` for a trial without JSRL; ``file`` and ``sha256`` are ``None`` for a
+        scripted guide
+    """
+    if config["jsrl"] is None or not isinstance(config["jsrl"].get("guide"), str):
+        return None
+    spec = config["jsrl"]["guide"]
+    path = guide_file(spec)
+    if path is None:
+        return {"spec": spec, "file": None, "sha256": None}
+    digest = hashlib.sha256()
+    with path.open("rb") as file:
+        for block in iter(lambda: file.read(1 << 20), b""):
+            digest.update(block)
+    return {"spec": spec, "file": str(path), "sha256": digest.hexdigest()}
 
 
 def busy(config: dict[str, Any]) -> Curve:
@@ -251,17 +279,23 @@ def _heartbeat(storage: Storage, key: str, owner: str, stop: threading.Event) ->
         refresh_claim(storage, key, owner)
 
 
-def execute_trial(config: dict[str, Any], storage: str, command: str, owner: str, attempt: int = 1) -> dict[str, Any]:
+def execute_trial(
+    config: dict[str, Any], storage: str, command: str, owner: str, attempt: int = 1, rerun_changed: bool = False
+) -> dict[str, Any]:
     """
     Run one trial unless it is finished or another writer holds it, and write ``result.json`` last (its presence
-    means the trial is complete). A raised error is recorded in ``error.txt`` and returned, not raised.
+    means the trial is complete). A raised error is recorded in ``error.txt`` and returned, not raised. A finished
+    trial whose recorded config differs from ``config`` is not finished: it is left as it is (status ``changed``)
+    unless ``rerun_changed``, which removes its result first and runs it.
 
     :param config: the resolved trial config
     :param storage: the sweep's storage: a folder or an object-store URI
     :param command: the command that runs this trial alone, for the record
     :param owner: the id of the sweep run, written into the claim
     :param attempt: the attempt number, for error.txt
-    :return: ``{"status": "finished" | "skipped" | "held" | "failed", ...}``
+    :param rerun_changed: run the trial again if it finished with another config
+    :return: ``{"status": "finished" | "skipped" | "held" | "changed" | "failed", ...}`` (``changes``: the
+        settings that differ, for ``changed``)
     """
     store = open_storage(storage)
     key = trial_key(config["task"], config["method"], config["seed"])
@@ -271,14 +305,23 @@ def execute_trial(config: dict[str, Any], storage: str, command: str, owner: str
     heartbeat = threading.Thread(target=_heartbeat, args=(store, key, owner, stop), daemon=True)
     heartbeat.start()
     try:
-        if read_result(store, key) is not None:
-            return {"status": "skipped"}
+        previous = read_result(store, key)
+        if previous is not None:
+            changes = config_changes(previous.get("config"), config)
+            if not changes:
+                return {"status": "skipped"}
+            if not rerun_changed:
+                return {"status": "changed", "changes": changes}
+            # The result goes first: until the new one is written the folder holds no finished trial.
+            for name in (RESULT, JSRL_STATE):
+                store.remove(f"{key}/{name}")
         th.set_num_threads(max(1, int(config["resources"]["cpu"])))
         # Before training: the checkout may move on while the trial runs, and the record is of the code that ran.
         code = {"versions": dict(versions()), "git_commit": git_commit()}
         start = time.perf_counter()
         try:
-            curve = busy(config) if config["trial_kind"] == "busy" else train(config, store, key)
+            guide = guide_record(config)
+            curve, state = (busy(config), None) if config["trial_kind"] == "busy" else train(config, store, key)
         except Exception:
             text = traceback.format_exc()
             record_failure(store, key, attempt, text)
@@ -290,13 +333,17 @@ def execute_trial(config: dict[str, Any], storage: str, command: str, owner: str
             "seed": config["seed"],
             "command": command,
             "config": config,
+            "config_sha256": config_hash(config),
+            "guide": guide,
             **code,
             "host": socket.gethostname(),
             "ray_node": _ray_node(),
             "wall_time_s": time.perf_counter() - start,
             "curve": curve,
             "model": None if config["trial_kind"] == "busy" else "model.zip",
-            "jsrl_state": "jsrl_state.json" if config["jsrl"] is not None else None,
+            "jsrl_state": JSRL_STATE if state is not None else None,
+            # The report checks that the jsrl_state.json beside it is this run's.
+            "jsrl_state_sha256": hashlib.sha256(state).hexdigest() if state is not None else None,
         }
         store.write(f"{key}/{RESULT}", json.dumps(result, indent=1))
         return {"status": "finished", "wall_time_s": result["wall_time_s"]}
