@@ -136,6 +136,7 @@ def test_report_from_the_bucket(query: str):
                 "method": method,
                 "seed": seed,
                 "curve": [[100, 0.0, 0.0], [200, final, final]],
+                "config": spec.trial_config("lock4", method, seed),
             }
             storage.write(f"{trial_key('lock4', method, seed)}/result.json", json.dumps(result))
     report = write_report(uri, reps=100)
@@ -143,4 +144,4 @@ def test_report_from_the_bucket(query: str):
     assert f"sb3-jsrl sweep report {shlex.quote(uri)}" in report
     assert storage.read_text("report.md") == report
     assert (storage.read_text("scores.csv") or "").splitlines()[0] == "task,method,seed,timestep,mean_return,success_rate"
-    assert storage.exists("curves_lock4.png") and storage.exists("profiles.png")
+    assert storage.exists("curves_lock4.png") and storage.exists("profiles.png") and storage.exists("curricula.csv")
