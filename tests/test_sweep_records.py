@@ -251,7 +251,9 @@ def test_curricula_csv_fills_the_stage_rules_keys_where_the_state_holds_them(tmp
         },
     }
     for seed, state in states.items():
-        write_result(tmp_path, spec, "lock4", "jsrl", seed, [[100, 0.0, 0.0], [240, 1.0, 1.0]], jsrl_state="jsrl_state.json")
+        guide = {"spec": "bc:guide.pt", "file": "/guides/guide.pt", "sha256": "ab"[seed] * 64}  # the file made again
+        curve = [[100, 0.0, 0.0], [240, 1.0, 1.0]]
+        write_result(tmp_path, spec, "lock4", "jsrl", seed, curve, jsrl_state="jsrl_state.json", guide=guide)
         (Path(trial_dir(tmp_path, "lock4", "jsrl", seed)) / "jsrl_state.json").write_text(json.dumps(state))
     report = write_report(tmp_path, reps=50)
     assert (tmp_path / "curricula.csv").read_text().splitlines() == [
@@ -260,7 +262,8 @@ def test_curricula_csv_fills_the_stage_rules_keys_where_the_state_holds_them(tmp
         "lock4,jsrl,0,200,0,3,1.0,0.855,0.9,0.8,1.0,50",
         "lock4,jsrl,1,100,2,1,0.0,,,,,",
     ]
-    assert "| jsrl | 0 | curriculum | 1 (3) | 2 | 2 | 120 / 240 = 0.50 | - |" in report
+    assert "| jsrl | 0 | curriculum | 1 (3) | 2 | 2 | 120 / 240 = 0.50 | aaaaaaaaaaaa |" in report
+    assert "**jsrl's seeds ran behind 2 different guide files** (aaaaaaaaaaaa: seeds 0; bbbbbbbbbbbb: seeds 1)." in report
 
 
 def test_curves_of_methods_that_overlap_are_drawn_apart(tmp_path: Path):

@@ -115,4 +115,19 @@ def stage_table(task: str, results: dict[Trial, dict[str, Any]], states: dict[Tr
         lines.append(
             f"| {trial[1]} | {trial[2]} | {state['strategy']} | {stage} | {horizon} | {evaluations} | {share} | {digest} |"
         )
-    return [*lines, ""]
+    return [*lines, "", *_mixed_guides(jsrl, results)]
+
+
+def _mixed_guides(trials: list[Trial], results: dict[Trial, dict[str, Any]]) -> list[str]:
+    """:return: a warning per method whose seeds ran behind different guide files (a batch effect to rule out)"""
+    seeds: dict[str, dict[str, list[int]]] = {}
+    for task, method, seed in trials:
+        sha256 = (results[(task, method, seed)].get("guide") or {}).get("sha256")
+        if isinstance(sha256, str):
+            seeds.setdefault(method, {}).setdefault(sha256[:12], []).append(seed)
+    lines = []
+    for method, by_digest in seeds.items():
+        if len(by_digest) > 1:
+            shown = "; ".join(f"{digest}: seeds {', '.join(map(str, group))}" for digest, group in by_digest.items())
+            lines.append(f"**{method}'s seeds ran behind {len(by_digest)} different guide files** ({shown}).")
+    return [*lines, ""] if lines else []

@@ -72,10 +72,15 @@ class SweepSpec:
         :param where: the file it was read from, for the error
         :return: the spec it records
         """
-        fields = {field.name for field in dataclasses.fields(cls)}
-        if not isinstance(record, dict) or set(record) != fields:
+        fields = dataclasses.fields(cls)
+        names = {field.name for field in fields}
+        required = {field.name for field in fields if field.default is dataclasses.MISSING}
+        if not isinstance(record, dict) or not required <= set(record) <= names:
             keys = sorted(record) if isinstance(record, dict) else type(record).__name__
-            raise ValueError(f"{where}: its spec record has {keys}, expected the keys {sorted(fields)}")
+            raise ValueError(
+                f"{where}: its spec record has {keys}, expected the keys {sorted(required)} and some of "
+                f"{sorted(names - required)}"
+            )
         spec = cls(**{**record, "seeds": tuple(_check_seeds(record["seeds"]))})
         for name in ("tasks", "methods", "resources"):
             _mapping(getattr(spec, name), f"{where}: spec.{name}")
