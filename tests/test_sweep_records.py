@@ -130,6 +130,7 @@ def test_sweep_report_errors_name_their_file(tmp_path: Path, capsys):
         assert message in capsys.readouterr().err
 
 
+@pytest.mark.slow  # 12-18 s at a load average of 12 on 2 cores
 def test_a_finished_trial_of_another_config_is_not_done_and_the_run_says_what_changed(tmp_path: Path, capsys):
     """A spec edited under the same name and storage: its old trials are refused, not reused, until one of the three ways."""
     storage, spec_file = tmp_path / "runs", tmp_path / "spec.yml"
@@ -171,6 +172,7 @@ def test_a_claim_from_the_future_goes_stale_after_the_heartbeat_timeout(tmp_path
     assert json.loads(path.read_text())["owner"] == "second"
 
 
+@pytest.mark.slow  # 12-18 s at a load average of 12 on 2 cores
 def test_a_jsrl_trial_records_its_guide_files_digest_and_its_curriculum_for_the_report(tmp_path: Path):
     import gymnasium as gym
     from stable_baselines3 import DQN
@@ -281,6 +283,7 @@ def test_curves_of_methods_that_overlap_are_drawn_apart(tmp_path: Path):
     assert len({(line.get_linestyle(), line.get_marker()) for line in lines}) == 3
 
 
+@pytest.mark.slow  # 12-18 s at a load average of 12 on 2 cores
 def test_a_profile_that_would_be_empty_says_why(tmp_path: Path):
     spec = spec_from_dict(tiny_raw(tasks={"lock4": LOCK4, "lock6": {**LOCK4, "env_kwargs": {"horizon": 6}}}))
     storage = open_storage(tmp_path)
