@@ -147,7 +147,7 @@ def test_a_finished_trial_of_another_config_is_not_done_and_the_run_says_what_ch
     for command in (trial, ["sweep", "run", str(spec_file), "--storage", str(storage), "--quiet"]):
         assert main(command) == 2
         error = capsys.readouterr().err
-        assert "holds 1 finished trials that ran with other settings than the spec's" in error
+        assert "holds 1 finished trial that ran with other settings than the spec's (not counted as done)" in error
         assert "lock4/dqn/seed_0: budget: 100 -> 150; env_kwargs.horizon: 4 -> 5 (recorded -> spec)." in error
         assert "a new storage (--storage NEW)" in error and "--rerun-changed)" in error and "or restore the settings" in error
     assert json.loads((storage / "sweep.json").read_text())["budget"] == 100  # the record of what ran is kept

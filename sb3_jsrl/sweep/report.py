@@ -191,6 +191,11 @@ def trial_scores(scores: Any) -> Any:
     return table
 
 
+def _count_of(number: int, noun: str) -> str:
+    """:return: ``"1 file"``, ``"2 files"``"""
+    return f"{number} {noun}{'' if number == 1 else 's'}"
+
+
 def _format(value: tuple[float, float, float]) -> str:
     point, low, high = value
     return f"{point:.3g} [{low:.3g}, {high:.3g}]"
@@ -330,10 +335,7 @@ def _profile_scores(normalised: Any, methods: list[str], tasks: list[str]) -> tu
         return (
             score_dict,
             notes,
-            (
-                f"every run's normalised final score is {values[0]:.3g} (on every task all finals are equal and no "
-                f"score_range is given): each profile would be the same flat line"
-            ),
+            (f"every run's normalised final score is {values[0]:.3g}: each profile would be the same flat line"),
         )
     return score_dict, notes, ""
 
@@ -498,7 +500,8 @@ def _write_report(storage: Storage, reps: int, earlier: Sequence[str | Path], st
     records = load_records(storage, sweep, spec_record)
     if strict and records.refused:
         raise ValueError(
-            f"--strict: {len(records.refused)} files of {storage.locate()} refused: " + "; ".join(map(str, records.refused))
+            f"--strict: {_count_of(len(records.refused), 'file')} of {storage.locate()} refused: "
+            + "; ".join(map(str, records.refused))
         )
     scores = _scores_frame(records.results)
     origins = []
@@ -537,7 +540,8 @@ def _write_report(storage: Storage, reps: int, earlier: Sequence[str | Path], st
         ]
     if records.refused:
         lines += [
-            f"Refused ({len(records.refused)} files, left out of this report; `--strict` makes this an error):",
+            f"Refused ({_count_of(len(records.refused), 'file')}, left out of this report; `--strict` makes this an "
+            f"error):",
             "",
             *[f"- `{refusal.file}`: {refusal.reason}" for refusal in records.refused],
             "",

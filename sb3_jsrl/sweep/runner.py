@@ -121,8 +121,8 @@ def changed_message(storage: Storage, changed: dict[Cell, list[str]], rerun_comm
     for cell, changes in changed.items():
         groups.setdefault(tuple(changes), []).append("{}/{}/seed_{}".format(*cell))
     lines = [
-        f"storage {storage.locate()} holds {len(changed)} finished trials that ran with other settings than the spec's "
-        f"(they are not counted as done):"
+        f"storage {storage.locate()} holds {len(changed)} finished trial{'' if len(changed) == 1 else 's'} that ran "
+        f"with other settings than the spec's (not counted as done):"
     ]
     for settings, trials in groups.items():
         shown = ", ".join(trials[:6]) + (f" and {len(trials) - 6} more" if len(trials) > 6 else "")
