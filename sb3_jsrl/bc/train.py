@@ -10,6 +10,7 @@ warm-start an SB3 actor exactly. Discrete actions use cross-entropy on logits, t
 
 import copy
 import json
+import math
 from typing import Any
 
 import numpy as np
@@ -157,7 +158,8 @@ def train_bc(
     :param verbose: 1 prints the losses of every epoch
     :return: the trained guide; ``guide.train_losses`` and ``guide.validation_losses`` hold the loss curves and
         ``guide.training`` the rest of the run's facts (also saved with the guide)
-    :raises ValueError: for an unknown, empty or lossy dataset, or sizes it cannot satisfy
+    :raises ValueError: for an unknown, empty or lossy dataset, one with values that are not finite, sizes it cannot
+        satisfy, or a training loss that becomes NaN or infinite
     """
     if n_episodes is not None and n_transitions is not None:
         raise ValueError(f"Give at most one of n_episodes and n_transitions, got {n_episodes=} and {n_transitions=}")
@@ -281,11 +283,18 @@ def _fit(
                 for batch in th.randperm(len(train_indices)).split(batch_size):
                     indices = train_indices[batch]
                     loss = _loss(network(_take(inputs, indices)), targets[indices], discrete)
+                    value = loss.item()
+                    if not math.isfinite(value):
+                        raise ValueError(
+                            f"BC diverged: the training loss became {value} at epoch {epoch} (gradient step "
+                            f"{gradient_steps}), so the network is not trained; lower the learning rate "
+                            f"({learning_rate}), or standardise the observations (normalize_observations=True)"
+                        )
                     optimizer.zero_grad()
                     loss.backward()
                     optimizer.step()
                     gradient_steps += 1
-                    epoch_loss += loss.item() * len(indices)
+                    epoch_loss += value * len(indices)
                     epoch_samples += len(indices)
             network.eval()
             train_losses.append(epoch_loss / epoch_samples)

@@ -2,7 +2,16 @@
 
 from sb3_jsrl.common.guides import RandomGuide
 from sb3_jsrl.data.collect import collect_dataset
-from sb3_jsrl.data.datasets import check_dataset, check_spaces, datasets_root, load_dataset, local_dataset_ids
+from sb3_jsrl.data.datasets import (
+    check_dataset,
+    check_dataset_id,
+    check_finite,
+    check_spaces,
+    datasets_root,
+    load_dataset,
+    local_dataset_ids,
+    make_dataset_env,
+)
 from sb3_jsrl.data.offline import (
     OfflineMixedDictReplayBuffer,
     OfflineMixedReplayBuffer,
@@ -21,6 +30,8 @@ __all__ = [
     "RandomGuide",
     "attach_offline_dataset",
     "check_dataset",
+    "check_dataset_id",
+    "check_finite",
     "check_spaces",
     "collect_dataset",
     "dataset_to_replay_buffer",
@@ -29,6 +40,7 @@ __all__ = [
     "generate_pointmaze_dataset",
     "load_dataset",
     "local_dataset_ids",
+    "make_dataset_env",
     "make_pointmaze_env",
     "resolve_policy",
 ]

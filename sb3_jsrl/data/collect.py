@@ -22,7 +22,7 @@ from tqdm.auto import tqdm
 
 from sb3_jsrl.common.guides import GuideAdapter, GuideLike
 from sb3_jsrl.common.observations import map_observation
-from sb3_jsrl.data.datasets import dataset_exists, datasets_root
+from sb3_jsrl.data.datasets import check_dataset_id, dataset_exists, datasets_root, non_finite_field
 from sb3_jsrl.data.policies import resolve_policy
 
 # Minari warns about every piece of optional provenance it was not given; the caller chose what to give.
@@ -107,14 +107,15 @@ def collect_dataset(
     :param trusted: a policy spec naming a saved SB3 model is loaded with SB3's own ``load``, which runs code from
         the file (see :func:`~sb3_jsrl.common.model_loading.load_model`)
     :return: the new dataset
-    :raises ValueError: for a malformed or existing dataset id, or not exactly one of ``n_episodes`` / ``n_transitions``
+    :raises ValueError: for a malformed or existing dataset id, or one outside the datasets root, not exactly one of
+        ``n_episodes`` / ``n_transitions``, or an observation or reward that is not finite (nothing is written)
     """
     if (n_episodes is None) == (n_transitions is None):
         raise ValueError(f"Give exactly one of n_episodes and n_transitions, got {n_episodes=} and {n_transitions=}")
     target = n_episodes if n_episodes is not None else n_transitions
     if not isinstance(target, int) or target < 1:
         raise ValueError(f"The number of episodes or transitions must be a positive int, got {target!r}")
-    parse_dataset_id(dataset_id)
+    check_dataset_id(dataset_id)
     if dataset_exists(dataset_id):
         raise ValueError(
             f"A Minari dataset {dataset_id!r} already exists under {datasets_root()}: choose another id or delete it "
@@ -131,6 +132,13 @@ def collect_dataset(
         guide = resolve_policy(policy, venv, seed=seed, trusted=trusted) if isinstance(policy, str) else policy
         adapter = GuideAdapter(guide, venv, deterministic=deterministic)
         episodes = _roll_episodes(gym_env, adapter, n_episodes, n_transitions, seed, progress_bar, record_infos)
+        for index, episode in enumerate(episodes):
+            field = non_finite_field(episode.observations, episode.actions, episode.rewards)
+            if field is not None:
+                raise ValueError(
+                    f"The dataset {dataset_id!r} was not written: episode {index} holds values that are not finite "
+                    f"(NaN or infinite) in {field}, which would spread through every network trained on it"
+                )
         with warnings.catch_warnings(), _staging_folder() as staging:
             warnings.filterwarnings("ignore", message=_MINARI_PROVENANCE_WARNINGS)
             warnings.filterwarnings("ignore", message="env_spec is None")

@@ -20,6 +20,12 @@ def add_iql_subcommand(subparsers: Any) -> None:
         "--env", help="gymnasium env id giving the spaces (module:Id imports the module first); default: the dataset's env"
     )
     parser.add_argument("--env-kwargs", type=json.loads, default={}, help="JSON object of gymnasium.make kwargs")
+    parser.add_argument(
+        "--trusted",
+        action="store_true",
+        help="without --env, make the dataset's env from its stored spec (entry point and wrappers), which imports and "
+        "calls what the file names; by default only a registered gymnasium id is made",
+    )
     parser.add_argument("--gradient-steps", type=int, default=100_000, help="offline updates (IQL paper: 1e6)")
     parser.add_argument("--expectile", type=float, default=0.7, help="0.7 for locomotion and mazes, 0.9 for AntMaze")
     parser.add_argument("--temperature", type=float, default=3.0, help="3.0 for locomotion and mazes, 10.0 for AntMaze")
@@ -44,15 +50,15 @@ def policy_name(observation_space: spaces.Space) -> str:
 
 
 def _make_env(args: argparse.Namespace) -> gym.Env:
-    from sb3_jsrl.data import load_dataset
+    from sb3_jsrl.data import load_dataset, make_dataset_env
 
     if args.env:
         return gym.make(args.env, **args.env_kwargs)
     dataset = load_dataset(args.dataset)
     try:
-        return dataset.recover_environment()
-    except (ValueError, AttributeError, gym.error.Error) as error:
-        raise ValueError(f"The dataset {dataset.id!r} records no env to build: pass --env ({error})") from error
+        return make_dataset_env(dataset, trusted=args.trusted, **args.env_kwargs)
+    except gym.error.Error as error:
+        raise ValueError(f"The dataset {dataset.id!r} records an env that cannot be made: pass --env ({error})") from error
 
 
 def _run_iql(args: argparse.Namespace) -> None:
