@@ -15,6 +15,7 @@ from stable_baselines3.common.utils import get_device, is_vectorized_observation
 
 from sb3_jsrl.bc.network import BCNetwork, ObservationBatch, to_env_layout
 from sb3_jsrl.bc.spaces_json import space_from_json, space_to_json
+from sb3_jsrl.common.declared_sizes import check_declared_sizes, check_shapes_match, on_meta_device
 from sb3_jsrl.common.model_loading import ACTIVATION_CLASSES, EXTRACTOR_CLASSES
 from sb3_jsrl.common.observations import map_observation
 
@@ -245,20 +246,28 @@ class BCGuide:
         """
         metadata, state_dict = cls._read(path)
         architecture = metadata["architecture"]
+        check_declared_sizes(architecture, state_dict, path)
         try:
             observation_space = space_from_json(metadata["observation_space"])
             action_space = space_from_json(metadata["action_space"])
-            network = BCNetwork(
-                observation_space,
-                action_space,
-                net_arch=architecture["net_arch"],
-                features_extractor_class=known_class("features_extractor_class", architecture["features_extractor_class"]),
-                features_extractor_kwargs=architecture["features_extractor_kwargs"],
-                activation_fn=known_class("activation_fn", architecture["activation_fn"]),
-                normalized_keys=metadata["normalization"]["standardized_keys"],
-            )
-        except (KeyError, TypeError, ValueError, AttributeError) as error:
+
+            def build() -> BCNetwork:
+                return BCNetwork(
+                    observation_space,
+                    action_space,
+                    net_arch=architecture["net_arch"],
+                    features_extractor_class=known_class("features_extractor_class", architecture["features_extractor_class"]),
+                    features_extractor_kwargs=architecture["features_extractor_kwargs"],
+                    activation_fn=known_class("activation_fn", architecture["activation_fn"]),
+                    normalized_keys=metadata["normalization"]["standardized_keys"],
+                )
+
+            declared = on_meta_device(build)
+        except (KeyError, TypeError, ValueError, AttributeError, RuntimeError) as error:
             raise ValueError(f"{os.fspath(path)}: the guide file's metadata does not describe a network: {error}") from error
+        what = f"the network its metadata describes (observation space {observation_space}, action space {action_space})"
+        check_shapes_match(declared.state_dict(), state_dict, path, what)
+        network = build()
         try:
             network.load_state_dict(state_dict)
         except RuntimeError as error:

@@ -10,6 +10,7 @@ that cannot be rebuilt that way is refused with an error naming the opt-in ``tru
 ``load``.
 """
 
+import copy
 import json
 import os
 import pickle
@@ -30,6 +31,8 @@ from stable_baselines3.common.sb2_compat.rmsprop_tf_like import RMSpropTFLike
 from stable_baselines3.common.torch_layers import CombinedExtractor, FlattenExtractor, NatureCNN
 from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
+
+from sb3_jsrl.common.declared_sizes import check_declared_sizes, check_shapes_match, on_meta_device
 
 __all__ = ["ACTIVATION_CLASSES", "EXTRACTOR_CLASSES", "KNOWN_CLASSES", "OPTIMIZER_CLASSES", "load_model"]
 
@@ -205,6 +208,22 @@ def _env_spaces(algorithm: type[BaseAlgorithm], env: gym.Env | VecEnv) -> tuple[
     return wrapped.observation_space, wrapped.action_space
 
 
+def _check_plain_fields(plain: dict[str, Any], model: BaseAlgorithm, path: str | os.PathLike) -> None:
+    """The JSON fields SB3 would set on the model: none that its ``save`` never writes, a learning rate SB3 can use."""
+    excluded = sorted(set(plain) & set(model._excluded_save_params()))
+    if excluded:
+        raise ValueError(
+            f"{os.fspath(path)}: its data holds {excluded}, which SB3's save never writes (the device is the loader's "
+            "device= argument): the file was edited or made by hand"
+        )
+    rate = plain.get("learning_rate", 0.0)
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not np.isfinite(rate) or rate < 0:
+        raise ValueError(
+            f"{os.fspath(path)}: its data has learning_rate {rate!r}, expected a finite number >= 0 (a schedule is "
+            "stored pickled, and the safe path keeps the algorithm's default for it)"
+        )
+
+
 def _load_safely(
     algorithm: type[AlgorithmT],
     path: Path,
@@ -236,6 +255,7 @@ def _load_safely(
         ) from error
     model = algorithm(policy=policy_class, env=env, device=device, _init_setup_model=False)  # type: ignore[call-arg]
     assert model.env is not None  # the constructor wraps the env it was given
+    _check_plain_fields(plain, model, path)
     # As SB3's load(env=...) does: the env's number of sub-envs, and a reset before any training.
     plain.update(
         observation_space=observation_space,
@@ -246,6 +266,18 @@ def _load_safely(
     )
     model.__dict__.update(plain)
     model.__dict__.update(kwargs)
+    stored_policy = params.get("policy")
+    if not isinstance(stored_policy, dict) or not all(isinstance(value, th.Tensor) for value in stored_policy.values()):
+        raise ValueError(f"{os.fspath(path)}: its policy.pth holds no state dict of tensors")
+    check_declared_sizes(policy_kwargs, stored_policy, path)
+    what = f"a {algorithm.__name__} {policy_class.__name__} for the env's spaces with the file's policy_kwargs"
+    try:
+        probe = copy.copy(model)
+        probe.__dict__.update(buffer_size=1, replay_buffer_class=None, replay_buffer_kwargs={})
+        on_meta_device(probe._setup_model)
+    except (RuntimeError, ValueError, KeyError, TypeError, AssertionError) as error:
+        raise ValueError(f"{os.fspath(path)}: its policy_kwargs {policy_kwargs} do not make {what}: {error}") from error
+    check_shapes_match(probe.policy.state_dict(), stored_policy, path, what)
     try:
         model._setup_model()
         model.set_parameters(params, exact_match=True, device=device)

@@ -131,14 +131,7 @@ def collect_dataset(
         venv = DummyVecEnv([lambda: gym_env])
         guide = resolve_policy(policy, venv, seed=seed, trusted=trusted) if isinstance(policy, str) else policy
         adapter = GuideAdapter(guide, venv, deterministic=deterministic)
-        episodes = _roll_episodes(gym_env, adapter, n_episodes, n_transitions, seed, progress_bar, record_infos)
-        for index, episode in enumerate(episodes):
-            field = non_finite_field(episode.observations, episode.actions, episode.rewards)
-            if field is not None:
-                raise ValueError(
-                    f"The dataset {dataset_id!r} was not written: episode {index} holds values that are not finite "
-                    f"(NaN or infinite) in {field}, which would spread through every network trained on it"
-                )
+        episodes = _roll_episodes(dataset_id, gym_env, adapter, n_episodes, n_transitions, seed, progress_bar, record_infos)
         with warnings.catch_warnings(), _staging_folder() as staging:
             warnings.filterwarnings("ignore", message=_MINARI_PROVENANCE_WARNINGS)
             warnings.filterwarnings("ignore", message="env_spec is None")
@@ -221,6 +214,7 @@ def _move_into_place(staging: str, dataset_id: str) -> None:
 
 
 def _roll_episodes(
+    dataset_id: str,
     env: gym.Env,
     adapter: GuideAdapter,
     n_episodes: int | None,
@@ -261,15 +255,20 @@ def _roll_episodes(
                     bar.update(1)
             if n_episodes is not None:
                 bar.update(1)
-            episodes.append(
-                EpisodeBuffer(
-                    seed=episode_seed,
-                    observations=_stack(observations),
-                    actions=_stack(actions),
-                    rewards=rewards,
-                    terminations=terminations,
-                    truncations=truncations,
-                    infos=_stack(infos) if record_infos else None,
-                )
+            episode = EpisodeBuffer(
+                seed=episode_seed,
+                observations=_stack(observations),
+                actions=_stack(actions),
+                rewards=rewards,
+                terminations=terminations,
+                truncations=truncations,
+                infos=_stack(infos) if record_infos else None,
             )
+            field = non_finite_field(episode.observations, episode.actions, episode.rewards)
+            if field is not None:
+                raise ValueError(
+                    f"The dataset {dataset_id!r} was not written: episode {len(episodes)} holds values that are not "
+                    f"finite (NaN or infinite) in {field}, which would spread through every network trained on it"
+                )
+            episodes.append(episode)
     return episodes
