@@ -227,6 +227,11 @@ class GuideAdapter:
 
     def _validate(self, raw_actions: Any) -> np.ndarray:
         n_envs = self.venv.num_envs
+        if isinstance(raw_actions, tuple) and len(raw_actions) == 2 and isinstance(raw_actions[1], (tuple, type(None))):
+            raise ValueError(
+                f"The guide {self.guide!r} returned a tuple (actions, state), as SB3's model.predict does: a callable "
+                "guide returns only the actions (model.predict(observations)[0]), or pass the model itself as the guide"
+            )
         if isinstance(self.action_space, spaces.Box):
             actions = np.asarray(raw_actions, dtype=self.action_space.dtype)
             expected: tuple[int, ...] = (n_envs, *self.action_space.shape)

@@ -5,6 +5,7 @@ without importing what the file names."""
 
 import dataclasses
 import os
+import re
 from collections.abc import Iterator
 from types import SimpleNamespace
 from typing import Any
@@ -50,9 +51,10 @@ def check_dataset_id(dataset_id: Any) -> None:
     try:
         parse_dataset_id(dataset_id)
     except (ValueError, TypeError) as error:  # Minari raises TypeError for an id without a version
+        missing = " (the version -vN is required)" if re.search(r"-v\d+$", dataset_id) is None else ""
         raise ValueError(
-            f"Malformed dataset ID {dataset_id!r}: expected namespace/name-vN, e.g. 'jsrl/pointmaze-v0' (the version -vN "
-            "is required)"
+            f"Malformed dataset ID {dataset_id!r}: expected (namespace/)name-vN as Minari writes it, e.g. "
+            f"'jsrl/pointmaze-v0'{missing}"
         ) from error
 
 

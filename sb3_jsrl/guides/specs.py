@@ -32,6 +32,13 @@ def combination_lock(venv: VecEnv | None, epsilon: float = 0.0, seed: int | None
             "The 'combination_lock' guide reads the combination of the env it acts in, but no env was given: "
             "pass venv= to load_guide, or give the spec to JSRLVecEnvWrapper / JSRLCallback, which do"
         )
+    if not venv.has_attr("combination"):
+        spec = venv.get_attr("spec", indices=[0])[0]
+        env = f"the env {spec.id!r}" if spec is not None else "the env"
+        raise ValueError(
+            f"The 'combination_lock' guide reads the combination of the lock it acts in, but {env} has none: it guides "
+            "only sb3_jsrl/CombinationLock-v0"
+        )
     combinations = venv.get_attr("combination")
     if any(list(combination) != list(combinations[0]) for combination in combinations):
         raise ValueError(
