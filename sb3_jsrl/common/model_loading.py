@@ -34,7 +34,7 @@ from torch import nn
 
 from sb3_jsrl.common.declared_sizes import check_declared_sizes, check_shapes_match, on_meta_device
 
-__all__ = ["ACTIVATION_CLASSES", "EXTRACTOR_CLASSES", "KNOWN_CLASSES", "OPTIMIZER_CLASSES", "load_model"]
+__all__ = ["ACTIVATION_CLASSES", "EXTRACTOR_CLASSES", "KNOWN_CLASSES", "OPTIMIZER_CLASSES", "load_model", "read_plain_fields"]
 
 AlgorithmT = TypeVar("AlgorithmT", bound=BaseAlgorithm)
 
@@ -119,6 +119,16 @@ def _read_data(path: str | os.PathLike) -> dict[str, Any]:
 
 def _is_serialized(item: Any) -> bool:
     return isinstance(item, dict) and _SERIALIZED in item
+
+
+def read_plain_fields(path: str | os.PathLike) -> dict[str, Any]:
+    """
+    :param path: a model ``.zip`` written by SB3's ``save``
+    :return: the fields of its ``data`` that SB3 wrote as plain JSON (``buffer_size``, ``num_timesteps``, ...), read
+        with ``zipfile`` and ``json`` only; the pickled ones are left out
+    :raises ValueError: if the file is not an SB3 model file
+    """
+    return {key: value for key, value in _read_data(path).items() if not _is_serialized(value)}
 
 
 def _described_class_matches(description: dict[str, Any], cls: type) -> bool:

@@ -63,12 +63,20 @@ def config_envs(config_file: Path) -> list[str]:
     """
     :param config_file: a zoo hyperparameter yml
     :return: the env ids it has entries for, in file order
-    :raise ValueError: when the file is not a YAML mapping of env ids
+    :raise ValueError: when the file is not a YAML mapping of env ids, or holds Python tags (rl_zoo3 reads it with
+        ``yaml.safe_load``, which refuses them)
     """
     import yaml
 
     with open(config_file) as file_handler:
-        entries = yaml.safe_load(file_handler)
+        try:
+            entries = yaml.safe_load(file_handler)
+        except yaml.YAMLError as error:
+            raise ValueError(
+                f"{config_file} is not a zoo hyperparameter file: {' '.join(str(error).split())} (a hyperparameter file "
+                "is plain YAML, read with yaml.safe_load: Python tags such as !!python/... are not read; write Python "
+                'values as strings, e.g. policy_kwargs: "dict(net_arch=[64, 64])")'
+            ) from None
     if not isinstance(entries, dict):
         raise ValueError(f"{config_file} is not a zoo hyperparameter file (expected a mapping of env ids)")
     return [str(env_id) for env_id in entries]

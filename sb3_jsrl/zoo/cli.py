@@ -31,11 +31,13 @@ def with_default_config(argv: list[str]) -> list[str]:
 
 def missing_entry(argv: list[str]) -> str | None:
     """
-    rl_zoo3 answers an env without an entry in the yml with a bare ``Hyperparameters not found``: say instead
-    which envs have entries and how to add one.
+    rl_zoo3 answers an env without an entry in the yml with a bare ``Hyperparameters not found``, and a yml with a
+    Python tag with PyYAML's ``ConstructorError``: say instead which envs have entries and how to add one, or what
+    in the file cannot be read.
 
     :param argv: the arguments of ``rl_zoo3 train``, after :func:`with_default_config`
-    :return: the message when ``--env`` has no entry in the config of a JSRL ``--algo``, else ``None``
+    :return: the message when the yml cannot be read or ``--env`` has no entry in the config of a JSRL ``--algo``,
+        else ``None``
     """
     parser = argparse.ArgumentParser(add_help=False)
     parser.add_argument("--algo", default=None)
@@ -43,12 +45,17 @@ def missing_entry(argv: list[str]) -> str | None:
     parser.add_argument("-conf", "--conf-file", default=None)
     known, _ = parser.parse_known_args(argv)
     # rl_zoo3 reads python-module configs (``-conf module.path``) by import: only yml files are looked into.
-    if known.algo not in JSRL_ALGOS or known.env is None or known.conf_file is None or not known.conf_file.endswith("yml"):
+    if known.conf_file is None or not known.conf_file.endswith(("yml", "yaml")):
         return None
     config = Path(known.conf_file)
     if not config.is_file():
         return f"jsrl-zoo train: error: no config file {config}"
-    envs = config_envs(config)
+    try:
+        envs = config_envs(config)
+    except ValueError as error:
+        return f"jsrl-zoo train: error: {error}"
+    if known.algo not in JSRL_ALGOS or known.env is None:
+        return None
     if known.env in envs:
         return None
     return (
@@ -74,9 +81,11 @@ def fail(message: str) -> NoReturn:
 
 def main(argv: list[str] | None = None) -> None:
     """
-    ``jsrl-zoo <script> [rl_zoo3 flags]``, where ``<script>`` is one of rl_zoo3's (``train``, ``enjoy``,
+    ``jsrl-zoo <script> [rl_zoo3 flags] [--trusted]``, where ``<script>`` is one of rl_zoo3's (``train``, ``enjoy``,
     ``plot_train``, ``plot_from_file``, ``all_plots``), with every rl_zoo3 flag. This module lives in sb3_jsrl, whose
     import registers the package's environments, so ``--env sb3_jsrl/CombinationLock-v0`` needs no ``--gym-packages``.
+    Without ``--trusted``, ``train`` and ``enjoy`` run no code from the files they read
+    (:func:`~sb3_jsrl.zoo.safe_routes.untrusted_zoo`); ``--trusted`` gives rl_zoo3's own behaviour.
 
     :param argv: the arguments after the program name (default: ``sys.argv[1:]``)
     """
@@ -84,10 +93,12 @@ def main(argv: list[str] | None = None) -> None:
     if len(argv) == 0 or argv[0] in ("-h", "--help"):
         asked = len(argv) > 0
         print(
-            "usage: jsrl-zoo {train,enjoy,plot_train,plot_from_file,all_plots} [rl_zoo3 flags]\n"
+            "usage: jsrl-zoo {train,enjoy,plot_train,plot_from_file,all_plots} [rl_zoo3 flags] [--trusted]\n"
             f"JSRL algorithms and the envs of their packaged hyperparams ({default_config('sac_jsrl').parent}):\n"
             f"{entries_by_algorithm()}\n"
-            "Another env: copy an entry to my.yml under the env's id and pass -conf my.yml (see docs/zoo.md).",
+            "Another env: copy an entry to my.yml under the env's id and pass -conf my.yml (see docs/zoo.md).\n"
+            "--trusted: read hyperparameter strings, run folders and model files as rl_zoo3 does (eval, unpickling), "
+            "which runs code from them (see docs/security.md)",
             file=sys.stdout if asked else sys.stderr,
         )
         sys.exit(0 if asked else 2)
@@ -98,7 +109,8 @@ def main(argv: list[str] | None = None) -> None:
         fail(f"jsrl-zoo: error: needs the RL Zoo, the zoo extra ({error}): {ZOO_EXTRA}")
 
     register_zoo_algorithms()
-    script, flags = argv[0], argv[1:]
+    script, flags = argv[0], [flag for flag in argv[1:] if flag != "--trusted"]
+    trusted = "--trusted" in argv[1:]
     if script == "train":
         flags = with_default_config(flags)
         message = missing_entry(flags)
@@ -108,4 +120,15 @@ def main(argv: list[str] | None = None) -> None:
         fail(f"jsrl-zoo enjoy: error: rendering needs pygame (in the zoo extra: {ZOO_EXTRA}), or pass --no-render")
     # rl_zoo3's scripts parse sys.argv themselves; its cli expects the script name at sys.argv[1].
     sys.argv = [sys.argv[0], script, *flags]
-    zoo_main()
+    if trusted:
+        zoo_main()
+        return
+    from sb3_jsrl.zoo.safe_routes import untrusted_zoo
+
+    with untrusted_zoo():
+        try:
+            zoo_main()
+        except ValueError as error:
+            if "--trusted" not in str(error):
+                raise
+            fail(f"jsrl-zoo {script}: error: {error}")
