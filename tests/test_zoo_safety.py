@@ -177,3 +177,37 @@ def test_train_i_continues_from_a_model_loaded_without_unpickling(tmp_path, monk
     model = DQN.load(tmp_path / "logs" / "dqn" / f"{ENV}_1" / f"{ENV}.zip")
     assert model.num_timesteps >= 50 and model.buffer_size == 10  # the saved buffer size, not the acting default of 1
     assert model.policy.q_net.q_net[0].out_features == 8
+
+
+def test_plot_from_file_which_unpickles_its_input_needs_trusted(tmp_path, monkeypatch, capsys):
+    marker = tmp_path / "ran"
+    (tmp_path / "results.pkl").write_bytes(pickle.dumps(_WritesMarker(str(marker))))
+    with pytest.raises(SystemExit):
+        _jsrl_zoo(monkeypatch, "plot_from_file", "-i", str(tmp_path / "results.pkl"))
+    assert "unpickles its -i file" in capsys.readouterr().err and not marker.exists()
+
+
+def test_enjoy_refuses_a_config_yml_naming_a_wrapper_that_is_not_a_wrapper_class(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    marker = tmp_path / "ran"
+    enjoy = ["enjoy", "--algo", "dqn", "--env", ENV, "-f", "logs", "--exp-id", "1", "--no-render", "-n", "10"]
+    wrappers = [
+        ("env_wrapper", "os.system"),
+        ("vec_env_wrapper", "gymnasium.wrappers.TimeLimit"),
+        ("env_wrapper", "antigravity.X"),
+    ]
+    for index, (key, name) in enumerate(wrappers):
+        run = _run_folder(tmp_path / str(index), marker, [("policy", "MlpPolicy"), (key, name)])
+        monkeypatch.chdir(run.parents[2])
+        with pytest.raises(SystemExit):
+            _jsrl_zoo(monkeypatch, *enjoy)
+        assert f"{key} names {name!r}, which is not a" in capsys.readouterr().err, name
+    assert "antigravity" not in sys.modules
+    run = _run_folder(
+        tmp_path / "good",
+        marker,
+        [("policy", "MlpPolicy"), ("env_wrapper", [{"gymnasium.wrappers.TimeLimit": {"max_episode_steps": 5}}])],
+    )
+    monkeypatch.chdir(run.parents[2])
+    _jsrl_zoo(monkeypatch, *enjoy)
+    assert "Episode Length 5" in capsys.readouterr().out and not marker.exists()

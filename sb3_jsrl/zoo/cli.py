@@ -118,6 +118,11 @@ def main(argv: list[str] | None = None) -> None:
             fail(message)
     if script == "enjoy" and "--no-render" not in flags and importlib.util.find_spec("pygame") is None:
         fail(f"jsrl-zoo enjoy: error: rendering needs pygame (in the zoo extra: {ZOO_EXTRA}), or pass --no-render")
+    if script == "plot_from_file" and not trusted and not {"-h", "--help"} & set(flags):
+        fail(
+            "jsrl-zoo plot_from_file: error: rl_zoo3's plot_from_file unpickles its -i file, which runs code from it: "
+            "pass --trusted for a file you made yourself (all_plots -o)"
+        )
     # rl_zoo3's scripts parse sys.argv themselves; its cli expects the script name at sys.argv[1].
     sys.argv = [sys.argv[0], script, *flags]
     if trusted:

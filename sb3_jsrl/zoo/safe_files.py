@@ -6,14 +6,16 @@ hyperparameters with the restricted evaluator of :mod:`sb3_jsrl.zoo.literals`.
 
 import os
 import pickle
+import sys
 from typing import IO, Any
 
+import gymnasium as gym
 import yaml
-from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
 
 from sb3_jsrl.zoo.literals import evaluate_zoo_string
 
-__all__ = ["ZooYamlLoader", "load_vec_normalize", "read_zoo_yaml", "saved_hyperparams"]
+__all__ = ["ZooYamlLoader", "check_wrapper_names", "load_vec_normalize", "read_zoo_yaml", "saved_hyperparams"]
 
 _OPT_IN = "pass --trusted to read it as rl_zoo3 does (runs code from the file) only if you trust it"
 
@@ -109,12 +111,36 @@ def load_vec_normalize(path: str | os.PathLike, venv: VecEnv) -> VecNormalize:
     return vec_normalize
 
 
+def check_wrapper_names(hyperparams: dict[str, Any], where: str) -> None:
+    """
+    The wrappers a run folder's ``config.yml`` names (``env_wrapper``, ``vec_env_wrapper``), which rl_zoo3 imports
+    and calls: each must be a wrapper class of a module this process has imported already (gymnasium's, SB3's,
+    rl_zoo3's, sb3-jsrl's, the ``--gym-packages``), so the file can neither import a module nor call a function.
+
+    :param hyperparams: the saved hyperparameters
+    :param where: the file, for the message
+    :raises ValueError: naming the first wrapper that is not such a class
+    """
+    for key, base in (("env_wrapper", gym.Wrapper), ("vec_env_wrapper", VecEnvWrapper)):
+        value = hyperparams.get(key)
+        for item in value if isinstance(value, list) else [] if value is None else [value]:
+            name = next(iter(item)) if isinstance(item, dict) and len(item) == 1 else item
+            module_name, _, class_name = name.rpartition(".") if isinstance(name, str) else ("", "", "")
+            candidate = getattr(sys.modules.get(module_name), class_name, None) if module_name else None
+            if not (isinstance(candidate, type) and issubclass(candidate, base)):
+                raise ValueError(
+                    f"{where}: {key} names {name!r}, which is not a {base.__name__} class of an imported module (a run "
+                    f"folder may name only those; --gym-packages imports a module first): {_OPT_IN}"
+                )
+
+
 def saved_hyperparams(
     stats_path: str, norm_reward: bool = False, test_mode: bool = False
 ) -> tuple[dict[str, Any], str | None]:
     """
     rl_zoo3's ``get_saved_hyperparams`` (the hyperparameters ``enjoy`` reads from a run folder), with ``config.yml``
-    read by :func:`read_zoo_yaml` and a ``normalize`` string by the restricted evaluator instead of ``eval``.
+    read by :func:`read_zoo_yaml`, its wrappers checked by :func:`check_wrapper_names`, and a ``normalize`` string
+    read by the restricted evaluator instead of ``eval``.
 
     :param stats_path: the run's ``<env>`` folder
     :param norm_reward: normalise rewards (with ``test_mode``)
@@ -130,6 +156,7 @@ def saved_hyperparams(
             hyperparams = read_zoo_yaml(file_handler, config_file)
         if not isinstance(hyperparams, dict):
             raise ValueError(f"{config_file} is not a mapping of hyperparameters")
+        check_wrapper_names(hyperparams, config_file)
         hyperparams["normalize"] = hyperparams.get("normalize", False)
     else:
         hyperparams["normalize"] = os.path.isfile(os.path.join(stats_path, "obs_rms.pkl"))
