@@ -187,7 +187,7 @@ def test_plot_from_file_which_unpickles_its_input_needs_trusted(tmp_path, monkey
     assert "unpickles its -i file" in capsys.readouterr().err and not marker.exists()
 
 
-def test_enjoy_refuses_a_config_yml_naming_a_wrapper_that_is_not_a_wrapper_class(tmp_path, monkeypatch, capsys):
+def test_enjoy_refuses_a_config_yml_naming_a_class_that_is_not_of_its_kind(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     marker = tmp_path / "ran"
     enjoy = ["enjoy", "--algo", "dqn", "--env", ENV, "-f", "logs", "--exp-id", "1", "--no-render", "-n", "10"]
@@ -211,3 +211,37 @@ def test_enjoy_refuses_a_config_yml_naming_a_wrapper_that_is_not_a_wrapper_class
     monkeypatch.chdir(run.parents[2])
     _jsrl_zoo(monkeypatch, *enjoy)
     assert "Episode Length 5" in capsys.readouterr().out and not marker.exists()
+
+
+def test_every_class_a_shipped_hyperparameter_file_names_is_accepted():
+    from sb3_jsrl.zoo.safe_files import check_named_classes
+
+    for file in sorted(glob.glob(str(hyperparams_dir() / "*.yml"))):
+        for entry in yaml.safe_load(Path(file).read_text()).values():
+            check_named_classes(entry, file)
+    with pytest.raises(ValueError, match=r"policy names 'os.system', which is not a BasePolicy class"):
+        check_named_classes({"policy": "os.system"}, "my.yml")
+
+
+def test_train_refuses_a_callback_that_is_a_function(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    config = tmp_path / "callback.yml"
+    config.write_text(yaml.safe_dump({ENV: {"n_timesteps": 100, "policy": "MlpPolicy", "callback": [{"os.system": {}}]}}))
+    with pytest.raises(SystemExit):
+        _jsrl_zoo(monkeypatch, "train", "--algo", "dqn", "--env", ENV, "-conf", str(config), "--eval-freq", "-1")
+    assert "callback names 'os.system', which is not a BaseCallback class" in capsys.readouterr().err
+
+
+def test_a_guide_spec_in_a_file_cannot_opt_in_to_trust_itself(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    marker = tmp_path / "ran"
+    _crafted_model(tmp_path / "guide.zip", marker)
+    wrapper = [{"sb3_jsrl.JSRLVecEnvWrapper": {"guide": f"DQN:{tmp_path / 'guide.zip'}?trusted=True", "horizon": 5}}]
+    config = tmp_path / "guided.yml"
+    config.write_text(yaml.safe_dump({ENV: {"n_timesteps": 50, "policy": "MlpPolicy", "vec_env_wrapper": wrapper}}))
+    train = ["train", "--algo", "dqn", "--env", ENV, "-conf", str(config), "--eval-freq", "-1", "--seed", "0"]
+    with pytest.raises(SystemExit):
+        _jsrl_zoo(monkeypatch, *train)
+    assert "gives trusted=True itself, which is refused here" in capsys.readouterr().err and not marker.exists()
+    _jsrl_zoo(monkeypatch, *train, "--trusted")
+    assert marker.exists()

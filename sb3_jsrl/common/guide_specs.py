@@ -17,8 +17,10 @@ This module is the mechanism only: the rooms above the core fill the registry (`
 """
 
 import ast
+import contextlib
+import contextvars
 import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -33,8 +35,24 @@ GuideFactory = Callable[..., Any]
 GuideLoader = Callable[..., Any]
 
 _FORBIDDEN_NAME_CHARACTERS = (":", "?", "&", "=", "/", "\\")
+# Whether a spec's own ``?trusted=True`` counts; not where the spec comes from a file its user did not write.
+_SPEC_MAY_OPT_IN: contextvars.ContextVar[bool] = contextvars.ContextVar("spec_may_opt_in", default=True)
 _NAMED: dict[str, GuideFactory] = {}
 _KINDS: dict[str, GuideLoader] = {}
+
+
+@contextlib.contextmanager
+def specs_may_not_opt_in() -> Iterator[None]:
+    """
+    Within this context, :func:`load_guide` refuses a spec that gives ``trusted=True`` itself: for specs read from
+    files the user did not write (``jsrl-zoo`` without ``--trusted`` reads a run folder's ``config.yml``), where the
+    opt-in would be the file's, not the user's. The ``trusted`` argument of :func:`load_guide` still counts.
+    """
+    token = _SPEC_MAY_OPT_IN.set(False)
+    try:
+        yield
+    finally:
+        _SPEC_MAY_OPT_IN.reset(token)
 
 
 def _check_name(name: str, what: str) -> None:
@@ -187,5 +205,10 @@ def load_guide(spec: str, base_dir: str | None = None, venv: VecEnv | None = Non
         )
     if not isinstance(kwargs.get("trusted", False), bool):
         raise ValueError(f"The guide spec {spec!r} gives trusted={kwargs['trusted']!r}, expected True or False")
+    if kwargs.get("trusted") and not trusted and not _SPEC_MAY_OPT_IN.get():
+        raise ValueError(
+            f"The guide spec {spec!r} gives trusted=True itself, which is refused here: a spec read from a file cannot "
+            "opt in for you. Pass --trusted (trusted=True) yourself only if you trust the file it names"
+        )
     kwargs["trusted"] = kwargs.get("trusted", False) or trusted
     return _call_checked(loader, spec, f"kind {kind!r}", _resolve_path(path, base_dir, spec), venv=venv, **kwargs)

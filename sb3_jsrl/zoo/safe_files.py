@@ -4,6 +4,7 @@ loader, its ``vecnormalize.pkl`` with an unpickler that builds only the classes 
 hyperparameters with the restricted evaluator of :mod:`sb3_jsrl.zoo.literals`.
 """
 
+import importlib
 import os
 import pickle
 import sys
@@ -11,11 +12,13 @@ from typing import IO, Any
 
 import gymnasium as gym
 import yaml
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
 
 from sb3_jsrl.zoo.literals import evaluate_zoo_string
 
-__all__ = ["ZooYamlLoader", "check_wrapper_names", "load_vec_normalize", "read_zoo_yaml", "saved_hyperparams"]
+__all__ = ["ZooYamlLoader", "check_named_classes", "load_vec_normalize", "read_zoo_yaml", "saved_hyperparams"]
 
 _OPT_IN = "pass --trusted to read it as rl_zoo3 does (runs code from the file) only if you trust it"
 
@@ -111,26 +114,50 @@ def load_vec_normalize(path: str | os.PathLike, venv: VecEnv) -> VecNormalize:
     return vec_normalize
 
 
-def check_wrapper_names(hyperparams: dict[str, Any], where: str) -> None:
-    """
-    The wrappers a run folder's ``config.yml`` names (``env_wrapper``, ``vec_env_wrapper``), which rl_zoo3 imports
-    and calls: each must be a wrapper class of a module this process has imported already (gymnasium's, SB3's,
-    rl_zoo3's, sb3-jsrl's, the ``--gym-packages``), so the file can neither import a module nor call a function.
+#: Packages whose modules a configuration may name (imported if need be): library code, installed with the package.
+TRUSTED_PACKAGES = ("gymnasium", "stable_baselines3", "sb3_contrib", "rl_zoo3", "sb3_jsrl")
+#: The keys by which rl_zoo3 imports and calls a class a configuration names, with the base class each must have.
+NAMED_CLASS_KEYS: dict[str, type] = {
+    "env_wrapper": gym.Wrapper,
+    "vec_env_wrapper": VecEnvWrapper,
+    "callback": BaseCallback,
+    "policy": BasePolicy,
+}
 
-    :param hyperparams: the saved hyperparameters
-    :param where: the file, for the message
-    :raises ValueError: naming the first wrapper that is not such a class
+
+def _named_class(name: str) -> Any:
+    module_name, _, class_name = name.rpartition(".")
+    if module_name not in sys.modules and module_name.split(".")[0] in TRUSTED_PACKAGES:
+        try:
+            importlib.import_module(module_name)
+        except ImportError:
+            return None
+    return getattr(sys.modules.get(module_name), class_name, None)
+
+
+def check_named_classes(hyperparams: dict[str, Any], where: str) -> None:
     """
-    for key, base in (("env_wrapper", gym.Wrapper), ("vec_env_wrapper", VecEnvWrapper)):
+    The classes a configuration names by import path (``env_wrapper``, ``vec_env_wrapper``, ``callback``, a
+    ``policy`` with a dot), which rl_zoo3 imports and calls: each must be a class of the key's kind (a gymnasium
+    wrapper, an SB3 VecEnv wrapper, callback or policy) from one of :data:`TRUSTED_PACKAGES` or from a module this
+    process has imported already (``--gym-packages`` imports one first), so the file can neither import a module of
+    its choosing nor call a function.
+
+    :param hyperparams: the hyperparameters of one entry
+    :param where: the file, for the message
+    :raises ValueError: naming the first name that is not such a class
+    """
+    for key, base in NAMED_CLASS_KEYS.items():
         value = hyperparams.get(key)
+        if key == "policy" and not (isinstance(value, str) and "." in value):
+            continue  # an alias such as MlpPolicy, which the algorithm resolves
         for item in value if isinstance(value, list) else [] if value is None else [value]:
             name = next(iter(item)) if isinstance(item, dict) and len(item) == 1 else item
-            module_name, _, class_name = name.rpartition(".") if isinstance(name, str) else ("", "", "")
-            candidate = getattr(sys.modules.get(module_name), class_name, None) if module_name else None
+            candidate = _named_class(name) if isinstance(name, str) and "." in name else None
             if not (isinstance(candidate, type) and issubclass(candidate, base)):
                 raise ValueError(
-                    f"{where}: {key} names {name!r}, which is not a {base.__name__} class of an imported module (a run "
-                    f"folder may name only those; --gym-packages imports a module first): {_OPT_IN}"
+                    f"{where}: {key} names {name!r}, which is not a {base.__name__} class of {', '.join(TRUSTED_PACKAGES)} "
+                    f"or of a module imported already (--gym-packages imports one): {_OPT_IN}"
                 )
 
 
@@ -139,7 +166,7 @@ def saved_hyperparams(
 ) -> tuple[dict[str, Any], str | None]:
     """
     rl_zoo3's ``get_saved_hyperparams`` (the hyperparameters ``enjoy`` reads from a run folder), with ``config.yml``
-    read by :func:`read_zoo_yaml`, its wrappers checked by :func:`check_wrapper_names`, and a ``normalize`` string
+    read by :func:`read_zoo_yaml`, the classes it names checked by :func:`check_named_classes`, and a ``normalize`` string
     read by the restricted evaluator instead of ``eval``.
 
     :param stats_path: the run's ``<env>`` folder
@@ -156,7 +183,7 @@ def saved_hyperparams(
             hyperparams = read_zoo_yaml(file_handler, config_file)
         if not isinstance(hyperparams, dict):
             raise ValueError(f"{config_file} is not a mapping of hyperparameters")
-        check_wrapper_names(hyperparams, config_file)
+        check_named_classes(hyperparams, config_file)
         hyperparams["normalize"] = hyperparams.get("normalize", False)
     else:
         hyperparams["normalize"] = os.path.isfile(os.path.join(stats_path, "obs_rms.pkl"))

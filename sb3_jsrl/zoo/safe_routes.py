@@ -18,9 +18,10 @@ from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
 
+from sb3_jsrl.common.guide_specs import specs_may_not_opt_in
 from sb3_jsrl.common.model_loading import load_model, read_plain_fields
 from sb3_jsrl.zoo.literals import evaluate_zoo_string
-from sb3_jsrl.zoo.safe_files import load_vec_normalize, read_zoo_yaml, saved_hyperparams
+from sb3_jsrl.zoo.safe_files import check_named_classes, load_vec_normalize, read_zoo_yaml, saved_hyperparams
 
 __all__ = ["SafeExperimentManager", "untrusted_zoo"]
 
@@ -31,10 +32,12 @@ _TRAINING_FIELDS = ("buffer_size", "optimize_memory_usage", "replay_buffer_kwarg
 
 
 class SafeExperimentManager(ExperimentManager):
-    """rl_zoo3's ``ExperimentManager`` that evaluates hyperparameter strings with the restricted evaluator, continues
-    a run (``-i``) from a model loaded by the package's safe loader, and reads a ``vecnormalize.pkl`` safely."""
+    """rl_zoo3's ``ExperimentManager`` that accepts only the classes :func:`~sb3_jsrl.zoo.safe_files.check_named_classes`
+    accepts, evaluates hyperparameter strings with the restricted evaluator, continues a run (``-i``) from a model
+    loaded by the package's safe loader, and reads a ``vecnormalize.pkl`` safely."""
 
     def _preprocess_hyperparams(self, hyperparams: dict[str, Any]) -> Any:
+        check_named_classes(hyperparams, self.config)
         for key in EVALUATED_KEYS:
             if isinstance(hyperparams.get(key), str):
                 hyperparams[key] = evaluate_zoo_string(hyperparams[key], f"{self.config}: {key}")
@@ -134,7 +137,9 @@ def _swapped(module: Any, name: str, value: Any) -> Iterator[None]:
 @contextlib.contextmanager
 def untrusted_zoo() -> Iterator[None]:
     """
-    Within this context, rl_zoo3's ``train`` uses :class:`SafeExperimentManager`, and ``enjoy`` reads the run's
+    Within this context, a guide spec cannot opt in to trust itself
+    (:func:`~sb3_jsrl.common.guide_specs.specs_may_not_opt_in`), rl_zoo3's ``train`` uses
+    :class:`SafeExperimentManager`, and ``enjoy`` reads the run's
     YAML with :func:`~sb3_jsrl.zoo.safe_files.read_zoo_yaml`, its ``normalize`` with the restricted evaluator, its
     ``vecnormalize.pkl`` with :func:`~sb3_jsrl.zoo.safe_files.load_vec_normalize`, and its model with
     :func:`~sb3_jsrl.common.model_loading.load_model`. Call it after the algorithms are registered.
@@ -142,6 +147,7 @@ def untrusted_zoo() -> Iterator[None]:
     made = SimpleNamespace(env=None)
     algorithms = {name: _SafeLoading(algorithm, made) for name, algorithm in utils.ALGOS.items()}
     with contextlib.ExitStack() as stack:
+        stack.enter_context(specs_may_not_opt_in())
         stack.enter_context(_swapped(train, "ExperimentManager", SafeExperimentManager))
         stack.enter_context(_swapped(enjoy, "get_saved_hyperparams", saved_hyperparams))
         stack.enter_context(_swapped(enjoy, "yaml", SimpleNamespace(load=_safe_yaml_load, UnsafeLoader=None)))
