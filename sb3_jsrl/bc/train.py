@@ -26,7 +26,7 @@ from tqdm.auto import tqdm
 from sb3_jsrl.bc.guide import BCGuide, class_path
 from sb3_jsrl.bc.network import BCNetwork, normalizable_keys
 from sb3_jsrl.common.observations import map_observation
-from sb3_jsrl.data.datasets import load_dataset
+from sb3_jsrl.data.datasets import iterate_finite_episodes, load_dataset
 
 Observations = np.ndarray | dict[str, np.ndarray]
 
@@ -37,10 +37,11 @@ def load_transitions(dataset: MinariDataset, episode_indices: np.ndarray) -> tup
     :param episode_indices: the episodes to read
     :return: the observations each action was taken in (the final observation of each episode dropped), the actions,
         and the episode index of every transition
+    :raises ValueError: if an episode holds a value that is not finite
     """
     observation_parts: list[Any] = []
     action_parts, episode_parts = [], []
-    for episode in dataset.iterate_episodes(episode_indices.tolist()):
+    for episode in iterate_finite_episodes(dataset, episode_indices.tolist()):
         observations = episode.observations
         if isinstance(observations, dict):
             if any(isinstance(value, dict) for value in observations.values()):

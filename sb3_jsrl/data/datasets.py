@@ -6,7 +6,7 @@ without importing what the file names."""
 import dataclasses
 import os
 import re
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from types import SimpleNamespace
 from typing import Any
 
@@ -14,7 +14,7 @@ import gymnasium as gym
 import minari
 import numpy as np
 from gymnasium import spaces
-from minari import MinariDataset
+from minari import EpisodeData, MinariDataset
 from minari.dataset.minari_dataset import parse_dataset_id
 from minari.dataset.minari_storage import is_image_space as minari_encodes_as_image
 from minari.storage.datasets_root_dir import get_dataset_path
@@ -96,21 +96,34 @@ def non_finite_field(observations: Any, actions: Any, rewards: Any) -> str | Non
     return None
 
 
-def check_finite(dataset: MinariDataset) -> None:
+def iterate_finite_episodes(dataset: MinariDataset, episode_indices: Iterable[int] | None = None) -> Iterator[EpisodeData]:
     """
-    Every reader of a dataset (BC, IQL's ``learn_offline``, offline mixing, replay-buffer pre-fills) calls this,
-    through :func:`load_dataset`: a NaN or an infinity would otherwise spread through every network trained on it.
+    The dataset's episodes, each checked for values that are not finite before it is given: every reader of a dataset
+    (BC, IQL's ``learn_offline``, offline mixing, replay-buffer pre-fills) reads its episodes through this, so a NaN or
+    an infinity cannot spread through the networks trained on it, and the check costs no second pass over the data.
 
     :param dataset: a Minari dataset
+    :param episode_indices: the episodes to read (default: all)
+    :return: the episodes, as ``dataset.iterate_episodes`` gives them
     :raises ValueError: naming the dataset, the episode, the field and the step of the first value that is not finite
     """
-    for episode in dataset.iterate_episodes():
+    for episode in dataset.iterate_episodes(None if episode_indices is None else list(episode_indices)):
         field = non_finite_field(episode.observations, episode.actions, episode.rewards)
         if field is not None:
             raise ValueError(
                 f"The Minari dataset {dataset.id!r} holds values that are not finite (NaN or infinite) in episode "
                 f"{episode.id}, {field}: fix or re-collect the data"
             )
+        yield episode
+
+
+def check_finite(dataset: MinariDataset) -> None:
+    """
+    :param dataset: a Minari dataset
+    :raises ValueError: as :func:`iterate_finite_episodes`, for the first value of the dataset that is not finite
+    """
+    for _ in iterate_finite_episodes(dataset):
+        pass
 
 
 def _image_paths(space: spaces.Space, prefix: str) -> list[str]:
@@ -138,7 +151,8 @@ def lossy_image_fields(dataset: MinariDataset) -> list[str]:
 def check_dataset(dataset: MinariDataset) -> None:
     """
     :param dataset: a Minari dataset to train or fill a buffer from
-    :raises ValueError: if it holds no transitions, its images were stored lossy or a value is not finite
+    :raises ValueError: if it holds no transitions or its images were stored lossy (values that are not finite are
+        refused as the episodes are read: :func:`iterate_finite_episodes`)
     """
     if dataset.total_episodes == 0 or dataset.total_steps == 0:
         raise ValueError(
@@ -151,7 +165,6 @@ def check_dataset(dataset: MinariDataset) -> None:
             "so a guide trained on it would not see the env's images. Re-create it with "
             "minari.create_dataset_from_buffers(..., jpeg_encoding=False) or sb3_jsrl.data.collect_dataset"
         )
-    check_finite(dataset)
 
 
 def load_dataset(dataset: str | MinariDataset) -> MinariDataset:

@@ -13,7 +13,7 @@ from stable_baselines3.common.vec_env import VecNormalize, VecTransposeImage
 
 from sb3_jsrl.common.curriculum import check_fraction
 from sb3_jsrl.common.observations import map_observation
-from sb3_jsrl.data.datasets import check_spaces, load_dataset
+from sb3_jsrl.data.datasets import check_spaces, iterate_finite_episodes, load_dataset
 
 
 def _as_buffer_observations(values: Any, data_space: spaces.Space, buffer_space: spaces.Space) -> Any:
@@ -57,7 +57,7 @@ def dataset_to_replay_buffer(
     :param device: torch device of the samples
     :return: a full replay buffer holding every transition of the dataset, actions as SB3 stores them
         (:func:`scale_actions`); truncations are stored as timeouts, not terminals
-    :raises ValueError: for an unknown, empty, lossy or mismatched dataset
+    :raises ValueError: for an unknown, empty, lossy or mismatched dataset, or one holding values that are not finite
     """
     data = load_dataset(dataset)
     check_spaces(data, observation_space, action_space, target="the learner")
@@ -70,7 +70,7 @@ def dataset_to_replay_buffer(
         n_envs=1,
         handle_timeout_termination=True,
     )
-    for episode in data.iterate_episodes():
+    for episode in iterate_finite_episodes(data):
         observations = _as_buffer_observations(episode.observations, data.observation_space, observation_space)
         actions = scale_actions(np.asarray(episode.actions), action_space)
         for step in range(len(actions)):
