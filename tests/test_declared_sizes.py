@@ -78,6 +78,7 @@ def _dqn_zip(path, net_arch) -> None:
             archive.writestr(name, content)
 
 
+@pytest.mark.slow  # two fresh processes importing SB3
 def test_a_small_file_declaring_a_huge_network_is_refused_without_allocating_it(tmp_path):
     _bc_file(tmp_path / "guide.pt", HUGE)
     _dqn_zip(tmp_path / "model.zip", HUGE)
