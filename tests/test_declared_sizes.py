@@ -140,3 +140,18 @@ def test_the_meta_build_matches_every_supported_policy(tmp_path):
         key: value.shape for key, value in real.state_dict().items()
     }
     assert all(value.is_meta for value in declared.state_dict().values())
+
+
+def test_integers_that_size_no_tensor_are_not_bounded():
+    from sb3_jsrl.common.declared_sizes import check_declared_sizes
+
+    weights = {"layer.weight": th.zeros(8, 4)}
+    check_declared_sizes({"net_arch": [8], "renorm_warmup_steps": 100_000, "optimizer_kwargs": {"foreach": 1}}, weights, "f")
+    for declared, name in (
+        ({"net_arch": {"pi": [8], "qf": [9]}}, r"net_arch\['qf'\]\[0\] = 9"),
+        ({"features_extractor_kwargs": {"cnn_output_dim": 512}}, r"features_extractor_kwargs\['cnn_output_dim'\] = 512"),
+        ({"n_critics": 10}, "n_critics = 10"),
+        ({"net_arch": [1] * 9}, r"len\(net_arch\) = 9"),
+    ):
+        with pytest.raises(ValueError, match=rf"f declares {name}, but its largest stored tensor dimension is 8"):
+            check_declared_sizes(declared, weights, "f")

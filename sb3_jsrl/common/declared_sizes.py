@@ -18,24 +18,31 @@ __all__ = ["check_declared_sizes", "check_shapes_match", "on_meta_device"]
 BuiltT = TypeVar("BuiltT")
 
 
-def _integers(value: Any, path: str) -> Iterator[tuple[str, int]]:
+def _is_size(key: str) -> bool:
+    # net_arch and SB3's size arguments (features_dim, cnn_output_dim, lstm_hidden_size, n_lstm_layers, n_critics,
+    # n_quantiles); other integers (CrossQ's renorm_warmup_steps, ...) size no tensor.
+    return key == "net_arch" or key.endswith(("_dim", "_size", "_layers")) or key in ("n_critics", "n_quantiles")
+
+
+def _sizes(value: Any, path: str, is_size: bool) -> Iterator[tuple[str, int]]:
     if isinstance(value, bool):
         return
-    if isinstance(value, int):
+    if isinstance(value, int) and is_size:
         yield path, value
     elif isinstance(value, Mapping):
         for key, item in value.items():
-            yield from _integers(item, f"{path}[{key!r}]")
-    elif isinstance(value, (list, tuple)):
+            yield from _sizes(item, f"{path}[{key!r}]", is_size or _is_size(str(key)))
+    elif isinstance(value, (list, tuple)) and is_size:
         yield f"len({path})", len(value)
         for index, item in enumerate(value):
-            yield from _integers(item, f"{path}[{index}]")
+            yield from _sizes(item, f"{path}[{index}]", is_size)
 
 
 def check_declared_sizes(declared: Mapping[str, Any], weights: Mapping[str, th.Tensor], path: str | os.PathLike) -> None:
     """
     A layer is never wider than the widest stored tensor, and a network never has more layers (or critics, or list
-    entries) than the file has tensors: any integer the file declares above both bounds is refused.
+    entries) than the file has tensors: any size the file declares (``net_arch`` and the size arguments of SB3's
+    policies and extractors, at any depth) above both bounds is refused.
 
     :param declared: the file's declarations (e.g. ``{"net_arch": [64, 64], "n_critics": 2}``)
     :param weights: the tensors the file stores
@@ -45,7 +52,7 @@ def check_declared_sizes(declared: Mapping[str, Any], weights: Mapping[str, th.T
     widest = max((max(tensor.shape, default=1) for tensor in weights.values()), default=0)
     bound = max(widest, len(weights))
     for key, item in declared.items():
-        for name, value in _integers(item, key):
+        for name, value in _sizes(item, key, _is_size(key)):
             if value > bound:
                 raise ValueError(
                     f"{os.fspath(path)} declares {name} = {value}, but its largest stored tensor dimension is {widest} "
