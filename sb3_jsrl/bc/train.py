@@ -10,6 +10,7 @@ warm-start an SB3 actor exactly. Discrete actions use cross-entropy on logits, t
 
 import copy
 import json
+import math
 from typing import Any
 
 import numpy as np
@@ -25,7 +26,7 @@ from tqdm.auto import tqdm
 from sb3_jsrl.bc.guide import BCGuide, class_path
 from sb3_jsrl.bc.network import BCNetwork, normalizable_keys
 from sb3_jsrl.common.observations import map_observation
-from sb3_jsrl.data.datasets import load_dataset
+from sb3_jsrl.data.datasets import iterate_finite_episodes, load_dataset
 
 Observations = np.ndarray | dict[str, np.ndarray]
 
@@ -36,10 +37,11 @@ def load_transitions(dataset: MinariDataset, episode_indices: np.ndarray) -> tup
     :param episode_indices: the episodes to read
     :return: the observations each action was taken in (the final observation of each episode dropped), the actions,
         and the episode index of every transition
+    :raises ValueError: if an episode holds a value that is not finite
     """
     observation_parts: list[Any] = []
     action_parts, episode_parts = [], []
-    for episode in dataset.iterate_episodes(episode_indices.tolist()):
+    for episode in iterate_finite_episodes(dataset, episode_indices.tolist()):
         observations = episode.observations
         if isinstance(observations, dict):
             if any(isinstance(value, dict) for value in observations.values()):
@@ -157,7 +159,8 @@ def train_bc(
     :param verbose: 1 prints the losses of every epoch
     :return: the trained guide; ``guide.train_losses`` and ``guide.validation_losses`` hold the loss curves and
         ``guide.training`` the rest of the run's facts (also saved with the guide)
-    :raises ValueError: for an unknown, empty or lossy dataset, or sizes it cannot satisfy
+    :raises ValueError: for an unknown, empty or lossy dataset, one with values that are not finite, sizes it cannot
+        satisfy, or a training loss that becomes NaN or infinite
     """
     if n_episodes is not None and n_transitions is not None:
         raise ValueError(f"Give at most one of n_episodes and n_transitions, got {n_episodes=} and {n_transitions=}")
@@ -281,11 +284,18 @@ def _fit(
                 for batch in th.randperm(len(train_indices)).split(batch_size):
                     indices = train_indices[batch]
                     loss = _loss(network(_take(inputs, indices)), targets[indices], discrete)
+                    value = loss.item()
+                    if not math.isfinite(value):
+                        raise ValueError(
+                            f"BC diverged: the training loss became {value} at epoch {epoch} (gradient step "
+                            f"{gradient_steps}), so the network is not trained; lower the learning rate "
+                            f"({learning_rate}), or standardise the observations (normalize_observations=True)"
+                        )
                     optimizer.zero_grad()
                     loss.backward()
                     optimizer.step()
                     gradient_steps += 1
-                    epoch_loss += loss.item() * len(indices)
+                    epoch_loss += value * len(indices)
                     epoch_samples += len(indices)
             network.eval()
             train_losses.append(epoch_loss / epoch_samples)

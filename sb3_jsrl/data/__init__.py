@@ -2,7 +2,17 @@
 
 from sb3_jsrl.common.guides import RandomGuide
 from sb3_jsrl.data.collect import collect_dataset
-from sb3_jsrl.data.datasets import check_dataset, check_spaces, datasets_root, load_dataset, local_dataset_ids
+from sb3_jsrl.data.datasets import (
+    check_dataset,
+    check_dataset_id,
+    check_finite,
+    check_spaces,
+    datasets_root,
+    iterate_finite_episodes,
+    load_dataset,
+    local_dataset_ids,
+    make_dataset_env,
+)
 from sb3_jsrl.data.offline import (
     OfflineMixedDictReplayBuffer,
     OfflineMixedReplayBuffer,
@@ -21,14 +31,18 @@ __all__ = [
     "RandomGuide",
     "attach_offline_dataset",
     "check_dataset",
+    "check_dataset_id",
+    "check_finite",
     "check_spaces",
     "collect_dataset",
     "dataset_to_replay_buffer",
     "datasets_root",
     "detach_offline_dataset",
     "generate_pointmaze_dataset",
+    "iterate_finite_episodes",
     "load_dataset",
     "local_dataset_ids",
+    "make_dataset_env",
     "make_pointmaze_env",
     "resolve_policy",
 ]
