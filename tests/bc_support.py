@@ -1,5 +1,9 @@
 """Small datasets and envs shared by the data / BC tests."""
 
+import pytest
+
+pytest.importorskip("minari", reason='needs the "data" extra: pip install -e ".[data]"')
+
 import gymnasium as gym
 
 from sb3_jsrl.data import collect_dataset

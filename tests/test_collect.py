@@ -1,10 +1,13 @@
 import json
 import os
 
+import pytest
+
+pytest.importorskip("minari", reason='needs the "data" extra: pip install -e ".[data]"')
+
 import gymnasium as gym
 import minari
 import numpy as np
-import pytest
 from bc_support import expert_dataset, register_toy_env
 from minari.data_collector import EpisodeBuffer
 from stable_baselines3 import SAC

@@ -7,10 +7,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytest.importorskip("minari", reason='needs the "data" extra: pip install -e ".[data]"')
+
 import gymnasium as gym
 import minari
 import numpy as np
-import pytest
 import torch as th
 from bc_support import expert_dataset, register_toy_env
 from stable_baselines3.common.logger import configure

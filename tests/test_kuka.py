@@ -6,9 +6,12 @@ import subprocess
 import sys
 import warnings
 
+import pytest
+
+pytest.importorskip("pybullet", reason='needs the "kuka" extra: pip install -e ".[kuka]"')
+
 import gymnasium
 import numpy as np
-import pytest
 from gymnasium.utils.env_checker import check_env as gymnasium_check_env
 from stable_baselines3 import DQN
 from stable_baselines3.common.env_checker import check_env as sb3_check_env

@@ -1,5 +1,10 @@
 """Kuka expert demonstrations through the shared collection path into Minari and back, images bit-exact."""
 
+import pytest
+
+pytest.importorskip("minari", reason='needs the "data" extra: pip install -e ".[data]"')
+pytest.importorskip("pybullet", reason='needs the "kuka" extra: pip install -e ".[kuka]"')
+
 import minari
 import numpy as np
 

@@ -2,7 +2,6 @@
 
 import gymnasium as gym
 import numpy as np
-import pandas as pd
 import pytest
 import torch as th
 from counting_env import FORKED, ConstantGuide, CountingEnv, MaskedCountingEnv
@@ -124,6 +123,7 @@ def test_ppo_buffer_holds_only_learner_steps_and_the_guide_acts_h_times_per_epis
     assert model.jsrl_state["roll_in"] == "hidden"
     # The Monitor inside each sub-env sees whole episodes: guide steps and learner steps.
     assert {info["l"] for info in model.ep_info_buffer} == {LENGTH}
+    pd = pytest.importorskip("pandas", reason='reads the CSV log with pandas, of the "bench" extra: pip install -e ".[bench]"')
     last = pd.read_csv(tmp_path / "progress.csv").iloc[-1]
     assert last["jsrl/env_steps"] == 64 + H * rolled_in and last["jsrl/guide_steps"] == H * rolled_in
     env.close()

@@ -4,6 +4,7 @@ which jsrl-zoo finds in the installed package."""
 import json
 import os
 import shutil
+import site
 import subprocess
 import sys
 import venv
@@ -33,6 +34,24 @@ def run(command: list[str], cwd: Path) -> str:
     return result.stdout
 
 
+def dependency_venv(path: Path) -> Path:
+    """
+    A fresh venv that sees this environment's packages (torch, SB3, setuptools, wheel) without a download: its
+    ``system_site_packages`` see only the base interpreter's, so when the tests run in a venv a ``.pth`` file adds
+    that venv's site-packages too (a ``.pth`` file's lines are added as they are: the editable install of the
+    source tree, itself a ``.pth`` file in them, is not followed).
+
+    :param path: where to create the venv
+    :return: the venv's python
+    """
+    venv.create(path, system_site_packages=True, with_pip=False)
+    python = path / "bin" / "python"
+    if sys.prefix != sys.base_prefix:
+        inner = run([str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"], path).strip()
+        Path(inner, "outer_environment.pth").write_text("".join(f"{directory}\n" for directory in site.getsitepackages()))
+    return python
+
+
 @pytest.fixture(scope="module")
 def dist(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Build from a copy of the source tree (the build writes egg-info and build/ where it runs)."""
@@ -51,11 +70,10 @@ def dist(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_the_built_distribution_installs_and_imports_in_a_fresh_venv(dist: Path, tmp_path: Path, kind: str):
     pattern = "*.whl" if kind == "wheel" else "*.tar.gz"
     (artefact,) = dist.glob(pattern)
-    assert artefact.name.startswith(f"sb3_jsrl-{VERSION}")
-    # System site-packages give torch and SB3 without a download; --no-deps installs the package alone.
+    # setuptools before 69.3 (a fresh Python 3.11 venv has 65.5) names the sdist sb3-jsrl-X.Y.Z, later ones sb3_jsrl-.
+    assert artefact.name.replace("sb3-jsrl", "sb3_jsrl").startswith(f"sb3_jsrl-{VERSION}")
+    python = dependency_venv(tmp_path / "venv")
     # This environment's pip installs into the venv (--python), which saves bootstrapping pip there.
-    venv.create(tmp_path / "venv", system_site_packages=True, with_pip=False)
-    python = tmp_path / "venv" / "bin" / "python"
     install = ["install", "--no-deps", "--no-build-isolation", "--no-index", str(artefact)]
     run([sys.executable, "-m", "pip", "--python", str(python), *install], cwd=tmp_path)
 
@@ -66,3 +84,13 @@ def test_the_built_distribution_installs_and_imports_in_a_fresh_venv(dist: Path,
     for name, text in probe["yml"].items():
         assert text == (ROOT / "hyperparams" / name).read_text()
     assert Path(probe["zoo_config"]) == Path(probe["file"]).parent / "hyperparams" / "sac_jsrl.yml"
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("packaging")
+def test_twine_check_passes_on_the_built_sdist_and_wheel(dist: Path):
+    # What PyPI checks on upload: the metadata, and the README as long description rendered as Markdown.
+    artefacts = sorted(str(path) for path in dist.iterdir())
+    assert len(artefacts) == 2, artefacts
+    output = run([sys.executable, "-m", "twine", "check", "--strict", *artefacts], cwd=dist)
+    assert output.count("PASSED") == 2, output

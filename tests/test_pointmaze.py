@@ -1,8 +1,12 @@
 import tempfile
 
+import pytest
+
+pytest.importorskip("minari", reason='needs the "data" extra: pip install -e ".[data]"')
+pytest.importorskip("gymnasium_robotics", reason='needs the "data" extra: pip install -e ".[data]"')
+
 import gymnasium as gym
 import numpy as np
-import pytest
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 

@@ -8,6 +8,9 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
+pytest.importorskip("yaml", reason='needs the "sweep" extra: pip install -e ".[sweep]"')
+
 import yaml
 from s3_support import CREDENTIALS, s3_server
 from stable_baselines3 import DQN

@@ -4,6 +4,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+
+pytest.importorskip("yaml", reason='needs the "sweep" extra: pip install -e ".[sweep]"')
+
 import yaml
 
 from sb3_jsrl.sweep import load_spec, spec_from_dict

@@ -6,8 +6,11 @@ import time
 import warnings
 from pathlib import Path
 
-import numpy as np
 import pytest
+
+pytest.importorskip("yaml", reason='needs the "sweep" extra: pip install -e ".[sweep]"')
+
+import numpy as np
 import torch as th
 import yaml
 

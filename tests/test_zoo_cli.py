@@ -10,6 +10,9 @@ import sys
 from pathlib import Path
 
 import pytest
+
+pytest.importorskip("rl_zoo3", reason='needs the "zoo" extra: pip install -e ".[zoo]"')
+
 import yaml
 from stable_baselines3 import DQN
 

@@ -1,8 +1,12 @@
 """Guide spec strings, the scripted guides, and the zoo glue that runs in-process (no subprocesses here)."""
 
+import pytest
+
+pytest.importorskip("minari", reason='needs the "data" extra: pip install -e ".[data]"')
+pytest.importorskip("rl_zoo3", reason='needs the "zoo" extra: pip install -e ".[zoo]"')
+
 import gymnasium as gym
 import numpy as np
-import pytest
 from bc_support import expert_dataset
 from stable_baselines3 import DQN, SAC
 from stable_baselines3.common.env_util import make_vec_env
