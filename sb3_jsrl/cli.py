@@ -6,15 +6,17 @@ import argparse
 import json
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
-import numpy as np
 
-from sb3_jsrl.common.curriculum import Curriculum
-from sb3_jsrl.common.evaluation import evaluation_line
 from sb3_jsrl.iql.cli import add_iql_subcommand
 from sb3_jsrl.sweep.cli import add_sweep_subcommand
+
+if TYPE_CHECKING:
+    from sb3_jsrl.common.curriculum import Curriculum
+
+# torch and SB3 are imported by the subcommand that runs, not here: `sb3-jsrl --help` and `--version` stay fast.
 
 # Failures of the user's input or installation (gymnasium's for unknown env ids, ImportError for `module:Id` and
 # missing extras, OSError for files), reported in one line; anything else is a bug and keeps its traceback.
@@ -32,7 +34,7 @@ def _add_collect(subparsers: Any) -> None:
     parser = subparsers.add_parser("collect", help="roll a policy in an env into a Minari dataset")
     parser.add_argument("--env", required=True, help="gymnasium env id (module:Id imports the module first)")
     parser.add_argument(
-        "--policy", required=True, help="random | expert | path/to/guide.pt | ALGO:path/model.zip (e.g. sac:model.zip)"
+        "--policy", required=True, help="random | expert | bc:path/to/guide.pt | ALGO:path/model.zip (e.g. sac:model.zip)"
     )
     size = parser.add_mutually_exclusive_group(required=True)
     size.add_argument("--episodes", type=int, help="number of episodes")
@@ -141,6 +143,8 @@ def _run_bc(args: argparse.Namespace) -> None:
         print("validation loss: none (no validation split)")
     print(f"saved the guide to {args.out}")
     if args.eval_env:
+        from sb3_jsrl.common.evaluation import evaluation_line
+
         print(evaluation_line(guide, args.eval_env, args.eval_env_kwargs, args.eval_episodes, args.seed))
 
 
@@ -202,6 +206,10 @@ def read_jsrl_state(path: str) -> tuple[dict[str, Any], int | None]:
 
 
 def _run_inspect(args: argparse.Namespace) -> None:
+    import numpy as np
+
+    from sb3_jsrl.common.curriculum import Curriculum
+
     state, timesteps = read_jsrl_state(args.model)
     curriculum = Curriculum.from_dict(state["curriculum"])
     at = "" if timesteps is None else f", saved at {timesteps} steps"
@@ -225,7 +233,7 @@ def _run_inspect(args: argparse.Namespace) -> None:
         print(f"wrote {args.plot}")
 
 
-def plot_curriculum(curriculum: Curriculum, path: str, title: str) -> None:
+def plot_curriculum(curriculum: "Curriculum", path: str, title: str) -> None:
     """
     :param curriculum: a :class:`~sb3_jsrl.common.curriculum.Curriculum`
     :param path: the PNG to write (written whole or not at all)

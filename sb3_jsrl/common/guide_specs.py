@@ -20,12 +20,13 @@ import ast
 import inspect
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.vec_env import VecEnv
+if TYPE_CHECKING:
+    from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_jsrl.common.model_loading import load_model
+# SB3 is imported where a guide is loaded: registering guides (`import sb3_jsrl`) does not import torch.
 
 #: ``factory(venv, **kwargs) -> guide``; ``venv`` is the VecEnv the guide will act in, or ``None`` when unknown.
 GuideFactory = Callable[..., Any]
@@ -62,7 +63,8 @@ def register_guide_kind(kind: str, loader: GuideLoader) -> None:
     """
     Make guides of a file kind loadable by spec, ``"kind:path?key=value"``.
 
-    :param kind: the prefix, in lower case (must not be taken already, nor be an SB3 / sb3-contrib algorithm name)
+    :param kind: the prefix, in lower case (must not be taken already, nor be an SB3 / sb3-contrib algorithm name:
+        a spec that starts with such a kind is refused, and checked only then, so that registering imports no SB3)
     :param loader: called as ``loader(path, venv=venv, trusted=trusted, **kwargs)`` with the resolved file path;
         returns a guide; it must not run code from the file unless ``trusted`` is true
     """
@@ -73,7 +75,7 @@ def register_guide_kind(kind: str, loader: GuideLoader) -> None:
         )
     if kind != kind.lower():
         raise ValueError(f"A guide kind is written in lower case, got {kind!r}")
-    if kind in _KINDS or kind in algorithm_classes():
+    if kind in _KINDS:
         raise ValueError(f"The guide kind {kind!r} is taken already")
     _KINDS[kind] = loader
 
@@ -88,10 +90,11 @@ def registered_guide_kinds() -> list[str]:
     return sorted(_KINDS)
 
 
-def algorithm_classes() -> dict[str, type[BaseAlgorithm]]:
+def algorithm_classes() -> dict[str, type["BaseAlgorithm"]]:
     """:return: SB3's and sb3-contrib's algorithm classes by lower-case name (``"sac"``, ``"qrdqn"``, ...)"""
     import sb3_contrib
     import stable_baselines3
+    from stable_baselines3.common.base_class import BaseAlgorithm
 
     classes: dict[str, type[BaseAlgorithm]] = {}
     for module in (stable_baselines3, sb3_contrib):
@@ -141,14 +144,16 @@ def _call_checked(function: Callable[..., Any], spec: str, what: str, *args: Any
     return function(*args, **kwargs)
 
 
-def _load_model_file(algorithm: type[BaseAlgorithm]) -> GuideLoader:
-    def load(path: Path, venv: VecEnv | None = None, trusted: bool = False) -> BaseAlgorithm:
+def _load_model_file(algorithm: type["BaseAlgorithm"]) -> GuideLoader:
+    def load(path: Path, venv: "VecEnv | None" = None, trusted: bool = False) -> "BaseAlgorithm":
+        from sb3_jsrl.common.model_loading import load_model
+
         return load_model(algorithm, path, env=venv, trusted=trusted)
 
     return load
 
 
-def load_guide(spec: str, base_dir: str | None = None, venv: VecEnv | None = None, trusted: bool = False) -> Any:
+def load_guide(spec: str, base_dir: str | None = None, venv: "VecEnv | None" = None, trusted: bool = False) -> Any:
     """
     Build the guide a spec string names (see this module's docstring for the grammar).
 
@@ -175,6 +180,11 @@ def load_guide(spec: str, base_dir: str | None = None, venv: VecEnv | None = Non
             )
         return _call_checked(_NAMED[head], spec, f"guide {head!r}", venv, **kwargs)
     algorithms = algorithm_classes()
+    if kind.lower() in _KINDS and kind.lower() in algorithms:
+        raise ValueError(
+            f"The guide spec {spec!r} starts with {kind!r}, which names both a registered guide kind and an SB3 / "
+            "sb3-contrib algorithm: register the kind under another name"
+        )
     if kind.lower() in _KINDS:
         loader = _KINDS[kind.lower()]
     elif kind.lower() in algorithms:

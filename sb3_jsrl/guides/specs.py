@@ -2,30 +2,37 @@
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from stable_baselines3.common.vec_env import VecEnv
-
-from sb3_jsrl.bc.guide import BCGuide
-from sb3_jsrl.common.guides import EnvMethodGuide, GuideLike, RandomGuide
-from sb3_jsrl.common.model_loading import load_model
 from sb3_jsrl.envs.combination_lock import CombinationLockGuide
 from sb3_jsrl.guides.scripted import MountainCarEnergyGuide
 
+if TYPE_CHECKING:
+    from stable_baselines3.common.vec_env import VecEnv
 
-def expert(venv: VecEnv | None) -> EnvMethodGuide:
+    from sb3_jsrl.bc.guide import BCGuide
+    from sb3_jsrl.common.guides import EnvMethodGuide, GuideLike, RandomGuide
+
+# The guides' classes are imported where a guide is made: `import sb3_jsrl` registers these without importing torch.
+
+
+def expert(venv: "VecEnv | None") -> "EnvMethodGuide":
     """Each sub-env's own privileged expert, ``env.unwrapped.expert_action()`` (the Kuka envs, the toy envs)."""
+    from sb3_jsrl.common.guides import EnvMethodGuide
+
     return EnvMethodGuide("expert_action")
 
 
-def random(venv: VecEnv | None, seed: int | None = None) -> RandomGuide:
+def random(venv: "VecEnv | None", seed: int | None = None) -> "RandomGuide":
     """Uniformly random actions from the action space of the env the guide acts in."""
+    from sb3_jsrl.common.guides import RandomGuide
+
     if venv is None:
         raise ValueError("The 'random' guide samples the action space of the env it acts in, but no env was given")
     return RandomGuide(venv.action_space, seed=seed)
 
 
-def combination_lock(venv: VecEnv | None, epsilon: float = 0.0, seed: int | None = None) -> GuideLike:
+def combination_lock(venv: "VecEnv | None", epsilon: float = 0.0, seed: int | None = None) -> "GuideLike":
     """The noisy optimal guide of the combination lock the guide acts in (it reads the lock's combination)."""
     if venv is None:
         raise ValueError(
@@ -42,18 +49,21 @@ def combination_lock(venv: VecEnv | None, epsilon: float = 0.0, seed: int | None
     return CombinationLockGuide(combinations[0], n_actions, epsilon=epsilon, seed=seed)
 
 
-def mountain_car(venv: VecEnv | None, power: float = 1.0) -> MountainCarEnergyGuide:
+def mountain_car(venv: "VecEnv | None", power: float = 1.0) -> MountainCarEnergyGuide:
     """The energy-pumping controller for ``MountainCarContinuous-v0``."""
     return MountainCarEnergyGuide(power=power)
 
 
-def bc_file(path: Path, venv: VecEnv | None = None, trusted: bool = False) -> BCGuide:
+def bc_file(path: Path, venv: "VecEnv | None" = None, trusted: bool = False) -> "BCGuide":
     """A :class:`~sb3_jsrl.bc.BCGuide` file (safe to load whatever ``trusted`` says: tensors and JSON only)."""
+    from sb3_jsrl.bc.guide import BCGuide
+
     return BCGuide.load(path)
 
 
-def iql_file(path: Path, venv: VecEnv | None = None, trusted: bool = False) -> Any:
+def iql_file(path: Path, venv: "VecEnv | None" = None, trusted: bool = False) -> Any:
     """A saved :class:`~sb3_jsrl.iql.IQL` model, loaded the safe way (no unpickling) unless ``trusted``."""
+    from sb3_jsrl.common.model_loading import load_model
     from sb3_jsrl.iql import IQL
 
     return load_model(IQL, path, env=venv, trusted=trusted)

@@ -6,7 +6,6 @@ from typing import Any
 
 import gymnasium as gym
 from gymnasium import spaces
-from stable_baselines3.common.preprocessing import is_image_space
 
 
 def add_iql_subcommand(subparsers: Any) -> None:
@@ -38,6 +37,8 @@ def add_iql_subcommand(subparsers: Any) -> None:
 
 def policy_name(observation_space: spaces.Space) -> str:
     """:return: the IQL policy alias SB3 would pick for the space: MultiInputPolicy, CnnPolicy or MlpPolicy"""
+    from stable_baselines3.common.preprocessing import is_image_space
+
     if isinstance(observation_space, spaces.Dict):
         return "MultiInputPolicy"
     return "CnnPolicy" if is_image_space(observation_space) else "MlpPolicy"
