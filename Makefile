@@ -2,7 +2,7 @@ SHELL=/bin/bash
 LINT_PATHS=sb3_jsrl/ tests/ examples/ benchmarks/
 
 test:
-	python -m pytest tests -n 2
+	python -m pytest tests -n 2 --dist loadgroup
 
 type:
 	mypy sb3_jsrl
