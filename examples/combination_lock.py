@@ -4,7 +4,9 @@ JSRL on the combination lock (the paper's Theorem 4.1): DQN with a noisy guide a
 A LOCK["horizon"]-step lock with LOCK["n_actions"] actions pays 1 only when every action was right; a wrong one
 drops the agent into a dead state for the rest of the episode. The guide knows the combination but plays a random
 action 10% of the time. Each seed trains both learners with the same hyperparameters and budget, two runs at a time,
-and the learner alone is then evaluated. The figures over ten seeds: benchmarks/lock_success.py, docs/benchmarks.md.
+and the learner alone is then evaluated; the script says per seed which stage the curriculum reached, and why a
+learner may open the lock alone before h = 0. The figures over ten seeds: benchmarks/lock_success.py,
+docs/benchmarks.md.
 
 Run: ``python examples/combination_lock.py [--seeds 4] [--steps STEPS] [--workers 2] [--smoke]``
 """
@@ -40,6 +42,8 @@ DQN_KWARGS = {
     "batch_size": 64,
     "policy_kwargs": {"net_arch": [64]},
 }
+#: the success rate from which a learner alone counts as opening the lock
+OPENED = 0.9
 #: the ways a learner is trained: plain DQN, or with JSRL (the curriculum, or JSRL-Random's random horizons)
 METHODS = {"DQN + JSRL": "curriculum", "plain DQN": None, "DQN + JSRL-Random": "random"}
 
@@ -80,7 +84,8 @@ def train_and_evaluate(method: str, seed: int, steps: int, lock: dict[str, int],
     :param steps: training steps
     :param lock: the ``CombinationLock`` kwargs
     :param verbose: 1 prints the curriculum (JSRL) or the steps done (plain DQN)
-    :return: the method, seed, steps, the learner's success alone (deterministic, 20 episodes) and the final stage
+    :return: the method, seed, steps, the learner's success alone (deterministic, 20 episodes), and for JSRL the
+        final stage and the stage horizons
     """
     # One thread per run: the runs share the cores, and torch's own threads would fight them.
     torch.set_num_threads(1)
@@ -97,8 +102,28 @@ def train_and_evaluate(method: str, seed: int, steps: int, lock: dict[str, int],
         )
     model.learn(steps, callback=callback)
     success, _ = evaluate_policy(model, eval_env, n_eval_episodes=20)
-    stage = callback.curriculum.stage if isinstance(callback, JSRLCallback) else None
-    return {"method": method, "seed": seed, "steps": steps, **lock, "success": float(success), "stage": stage}
+    stage, horizons = (
+        (callback.curriculum.stage, callback.curriculum.horizons) if isinstance(callback, JSRLCallback) else (None, None)
+    )
+    result = {"method": method, "seed": seed, "steps": steps, **lock, "success": float(success)}
+    return {**result, "stage": stage, "horizons": horizons}
+
+
+def curriculum_line(result: dict[str, Any]) -> str:
+    """
+    :param result: a JSRL run's result from :func:`train_and_evaluate`
+    :return: which stage its curriculum reached and, when the learner opens the lock alone before ``h = 0``, why
+    """
+    stage, horizons = result["stage"], result["horizons"]
+    line = f"seed {result['seed']}: the curriculum reached stage {stage} of {len(horizons) - 1} (h = {horizons[stage]})"
+    if horizons[stage] == 0:
+        return line + ", the learner alone"
+    if result["success"] >= OPENED:
+        line += (
+            "; the learner opens the lock alone all the same: DQN is off-policy, and its replay buffer holds the "
+            "guide's steps too, from which it learns the whole combination (docs/faq.md)"
+        )
+    return line
 
 
 def _run(method: str, seed: int, steps: int) -> dict[str, Any]:
@@ -130,9 +155,13 @@ def main() -> None:
     print("The learner alone afterwards (deterministic, 20 episodes):")
     for method in ("DQN + JSRL", "plain DQN"):
         successes = [r["success"] for r in results if r["method"] == method]
-        opened = sum(success >= 0.9 for success in successes)
+        opened = sum(success >= OPENED for success in successes)
         listed = ", ".join(f"{success:.0%}" for success in successes)
         print(f"{method:>10}: opens the lock in {listed} of the episodes; {opened} of {len(successes)} seeds open it")
+    print("The curriculum of DQN + JSRL (the stage it ended at; the last one, h = 0, is the learner alone):")
+    for result in results:
+        if result["method"] == "DQN + JSRL":
+            print(f"  {curriculum_line(result)}")
 
 
 if __name__ == "__main__":

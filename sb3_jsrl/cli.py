@@ -4,8 +4,10 @@ is one ``add`` function in ``SUBCOMMANDS``, so others can be added."""
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
@@ -229,15 +231,82 @@ def _run_inspect(args: argparse.Namespace) -> None:
             f"{evaluation.mean_return:.4g}"
         )
     if args.plot:
-        plot_curriculum(curriculum, args.plot, title=args.model)
+        measurement = state.get("guide_measurement")
+        guide_return = measurement.get("mean_return") if isinstance(measurement, dict) else None
+        plot_curriculum(state["curriculum"], args.plot, title=args.model, guide_return=guide_return)
         print(f"wrote {args.plot}")
 
 
-def plot_curriculum(curriculum: "Curriculum", path: str, title: str) -> None:
+@dataclass
+class TracePoint:
+    """One evaluation as ``sb3-jsrl inspect --plot`` draws it."""
+
+    timestep: int
+    #: the stage judged, and the guide horizon in force after the evaluation (lower when it passed the stage)
+    stage: int
+    horizon_after: int
+    mean_return: float
+    #: what the stage rule compared, and the value it had to reach (nan while it has too few evaluations)
+    statistic: float
+    target: float
+    passed: bool
+
+
+def curriculum_trace(curriculum: dict[str, Any], guide_return: float | None = None) -> list[TracePoint]:
     """
-    :param curriculum: a :class:`~sb3_jsrl.common.curriculum.Curriculum`
+    :param curriculum: a saved ``jsrl_state["curriculum"]``; evaluations that carry their ``statistic``, ``target``
+        and ``passed`` are drawn as saved, older ones (0.1) are judged again by the paper's rule with the saved
+        ``window``, ``tolerance`` and ``threshold``
+    :param guide_return: the guide's measured return, where the best started (0.1 saved none: then it is inferred,
+        as the saved best when that exceeds every moving average the evaluations give, else no start)
+    :return: one point per evaluation
+    """
+    from sb3_jsrl.common.curriculum import Curriculum
+
+    horizons = list(curriculum["horizons"])
+    evaluations = list(curriculum.get("evaluations", []))
+    stages_after = [e["stage"] for e in evaluations[1:]] + [int(curriculum["stage"])]
+    if evaluations and all(key in evaluations[0] for key in ("statistic", "target", "passed")):
+        return [
+            TracePoint(e["timestep"], e["stage"], horizons[after], e["mean_return"], e["statistic"], e["target"], e["passed"])
+            for e, after in zip(evaluations, stages_after, strict=True)
+        ]
+    replay = Curriculum.from_dict({**curriculum, "stage": 0, "evaluations": [], "best_moving_average": None})
+    judged = [replay.judge(e["timestep"], e["mean_return"]) for e in evaluations]
+    saved_best = curriculum.get("best_moving_average")
+    if guide_return is None and saved_best is not None and saved_best > replay.best_moving_average:
+        guide_return = saved_best
+    if guide_return is not None:
+        replay = Curriculum.from_dict({**curriculum, "stage": 0, "evaluations": [], "best_moving_average": guide_return})
+        judged = [replay.judge(e["timestep"], e["mean_return"]) for e in evaluations]
+    return [
+        TracePoint(e["timestep"], e["stage"], horizons[after], e["mean_return"], j.moving_average, j.target, j.advanced)
+        for e, after, j in zip(evaluations, stages_after, judged, strict=True)
+    ]
+
+
+def rule_label(curriculum: dict[str, Any]) -> str:
+    """:return: what the stage rule's line is, naming its test or its tolerance"""
+    rule = curriculum.get("rule")
+    if isinstance(rule, dict) and rule.get("name"):
+        return f"target of the stage rule ({rule['name']})"
+    if curriculum.get("threshold") is not None:
+        return f"target: the threshold {curriculum['threshold']:.4g}"
+    return f"target: best moving average - {curriculum['tolerance']:.0%} of |best|"
+
+
+def plot_curriculum(
+    curriculum: "Curriculum | dict[str, Any]", path: str, title: str, guide_return: float | None = None
+) -> list[str]:
+    """
+    Draw the guide horizon over the evaluations (dropping at the evaluation that passed a stage) above the
+    evaluations' mean returns, the stage rule's statistic and its target.
+
+    :param curriculum: a :class:`~sb3_jsrl.common.curriculum.Curriculum` or a saved ``jsrl_state["curriculum"]``
     :param path: the PNG to write (written whole or not at all)
     :param title: the figure's title
+    :param guide_return: the guide's measured return, the first best (see :func:`curriculum_trace`)
+    :return: the legend's labels
     """
     import os
     import tempfile
@@ -250,16 +319,30 @@ def plot_curriculum(curriculum: "Curriculum", path: str, title: str) -> None:
         raise ModuleNotFoundError(f"--plot needs matplotlib, the 'bench' extra: {install_hint('bench')}") from error
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
-    steps = [evaluation.timestep for evaluation in curriculum.evaluations]
-    figure, horizon_axes = plt.subplots(figsize=(6, 3.5), dpi=100)
-    horizon_axes.step(steps, [curriculum.horizons[e.stage] for e in curriculum.evaluations], where="post", color="C0")
-    horizon_axes.set(
-        xlabel="num_timesteps (a hidden roll-in's guide steps not included)", ylabel="guide horizon h", title=title
+    data = curriculum if isinstance(curriculum, dict) else curriculum.to_dict()
+    trace = curriculum_trace(data, guide_return)
+    steps = [point.timestep for point in trace]
+    figure, (horizon_axes, return_axes) = plt.subplots(2, 1, sharex=True, figsize=(7, 5), dpi=100)
+    horizon_axes.step(steps, [point.horizon_after for point in trace], where="post", color="C0", label="guide horizon h")
+    passes = [point for point in trace if point.passed]
+    horizon_axes.plot(
+        [p.timestep for p in passes], [p.horizon_after for p in passes], "v", color="C0", label="a stage passed here"
     )
-    return_axes = horizon_axes.twinx()
-    return_axes.plot(steps, [e.mean_return for e in curriculum.evaluations], "o", color="C1", fillstyle="none")
-    return_axes.set_ylabel("evaluation mean return", color="C1")
+    horizon_axes.yaxis.set_major_locator(MaxNLocator(integer=True))
+    horizon_axes.set(ylabel="guide horizon h (steps)", title=title)
+    horizon_axes.legend(loc="upper right", fontsize="small")
+    return_axes.plot(steps, [p.mean_return for p in trace], "o", color="C1", fillstyle="none", label="evaluation mean return")
+    statistic = "moving average of the stage's evaluations" if "window" in data else "the stage rule's statistic"
+    return_axes.plot(steps, [p.statistic for p in trace], "x-", color="C2", label=statistic)
+    return_axes.step(steps, [p.target for p in trace], where="post", color="C3", linestyle="--", label=rule_label(data))
+    best_from_guide = guide_return is not None or (trace and data.get("threshold") is None and not math.isnan(trace[0].target))
+    if best_from_guide:
+        return_axes.plot([], [], " ", label="(the first best is the guide's return)")
+    return_axes.set(xlabel="num_timesteps (a hidden roll-in's guide steps not included)", ylabel="return")
+    return_axes.legend(loc="best", fontsize="small")
+    labels = [text.get_text() for axes in (horizon_axes, return_axes) for text in axes.get_legend().get_texts()]
     figure.tight_layout()
     directory, name = os.path.split(os.path.abspath(path))
     handle, temporary = tempfile.mkstemp(dir=directory, suffix=os.path.splitext(name)[1] or ".png")
@@ -271,6 +354,7 @@ def plot_curriculum(curriculum: "Curriculum", path: str, title: str) -> None:
         plt.close(figure)
         if os.path.exists(temporary):
             os.remove(temporary)
+    return labels
 
 
 SUBCOMMANDS: list[Callable[[Any], None]] = [

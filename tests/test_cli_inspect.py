@@ -2,6 +2,7 @@
 
 import base64
 import json
+import math
 import sys
 import zipfile
 
@@ -11,7 +12,7 @@ from stable_baselines3 import DQN
 from stable_baselines3.common.monitor import Monitor
 
 from sb3_jsrl import CombinationLockGuide, JSRLCallback, __version__
-from sb3_jsrl.cli import main
+from sb3_jsrl.cli import curriculum_trace, main, plot_curriculum
 
 LOCK = {"horizon": 4, "n_actions": 2}
 
@@ -69,6 +70,39 @@ def test_inspect_plot_writes_a_png(saved_model, tmp_path, capsys):
     assert main(["inspect", str(path), "--plot", str(out)]) == 0
     assert out.read_bytes().startswith(b"\x89PNG")
     assert f"wrote {out}" in capsys.readouterr().out
+
+
+def test_the_plotted_trace_drops_h_at_the_passing_evaluation_and_starts_its_best_at_the_guide(saved_model):
+    _, curriculum = saved_model
+    trace = curriculum_trace(curriculum.to_dict())
+    assert [point.timestep for point in trace] == [e.timestep for e in curriculum.evaluations]
+    passed = [point for point in trace if point.passed]
+    assert [(point.stage, point.timestep) for point in passed] == curriculum.passed_stages()
+    for point in passed:  # the drop is drawn at the evaluation that passed the stage, not at the next one
+        assert point.horizon_after == curriculum.horizons[point.stage + 1]
+    # The guide (epsilon 0) opens the 4-step lock every time: the saved best, 1, exceeds no moving average, so the
+    # start is not inferred from it; given, the first target is 5% below it from the first evaluation on.
+    assert trace[0].target == -math.inf
+    assert curriculum_trace(curriculum.to_dict(), guide_return=1.0)[0].target == pytest.approx(0.95)
+    assert trace[-1].horizon_after == curriculum.horizon
+
+
+def test_the_plotted_trace_takes_saved_statistics_and_targets_as_they_are():
+    evaluation = {"timestep": 10, "stage": 0, "mean_return": 0.5, "horizon": 2, "statistic": 0.7, "target": 0.6}
+    saved = {"horizons": [2, 1, 0], "stage": 1, "evaluations": [{**evaluation, "passed": True}]}
+    (point,) = curriculum_trace(saved)
+    assert (point.statistic, point.target, point.passed, point.horizon_after) == (0.7, 0.6, True, 1)
+
+
+def test_the_plot_says_what_its_lines_are(saved_model, tmp_path):
+    _, curriculum = saved_model
+    labels = plot_curriculum(curriculum, str(tmp_path / "c.png"), title="t", guide_return=1.0)
+    assert "target: best moving average - 5% of |best|" in labels
+    assert "(the first best is the guide's return)" in labels
+    assert {"guide horizon h", "a stage passed here", "evaluation mean return"} <= set(labels)
+    saved = {**curriculum.to_dict(), "rule": {"name": "sequential test, error rate 5%"}}
+    labels = plot_curriculum(saved, str(tmp_path / "d.png"), title="t")
+    assert "target of the stage rule (sequential test, error rate 5%)" in labels
 
 
 def test_inspect_plot_without_matplotlib_names_the_extra(saved_model, tmp_path, monkeypatch, capsys):
