@@ -74,7 +74,10 @@ def main() -> None:
     )
     learner.learn(steps, callback=callback)
     print(f"IQL + JSRL alone: {evaluation_summary(*evaluate_with_success(learner, eval_env, n_episodes))}")
-    plot_curriculum(callback.curriculum, str(out / "curriculum.png"), title="IQL + JSRL, PointMaze UMaze")
+    guide_return = None if callback.guide_measurement is None else callback.guide_measurement.mean_return
+    plot_curriculum(
+        callback.curriculum, str(out / "curriculum.png"), title="IQL + JSRL, PointMaze UMaze", guide_return=guide_return
+    )
     print(f"Curriculum plot: {out / 'curriculum.png'}")
 
 

@@ -1,6 +1,6 @@
 """
 Kuka vision grasping with the privileged scripted expert as guide: DQN with a CnnPolicy on the 48x48 RGB images
-and discrete actions of ``sb3_jsrl/KukaGrasp-v0``; the guide (``"kuka_expert"``) is each env's own
+and discrete actions of ``sb3_jsrl/KukaGrasp-v2`` (the newest version); the guide (``"kuka_expert"``) is each env's own
 ``expert_action()``, which reads the simulator's state, so it needs no data and no training.
 
 The callback prints its plan, one line per evaluation and the stages passed; the script prints the learner's grasp
@@ -19,7 +19,7 @@ from stable_baselines3.common.monitor import Monitor
 import sb3_jsrl  # noqa: F401  (registers the sb3_jsrl/ env ids)
 from sb3_jsrl import JSRLCallback, evaluate_combined_policy
 
-ENV_ID = "sb3_jsrl/KukaGrasp-v0"
+ENV_ID = "sb3_jsrl/KukaGrasp-v2"
 ENV_KWARGS = {"action_type": "discrete"}
 
 

@@ -1,12 +1,15 @@
 """
 PPO with JSRL: the same one line as for off-policy learners, through the hidden roll-in (docs/on_policy.md).
 
-On a 6-step combination lock with 4 actions (4 ** 6 = 4096 combinations, so PPO alone hardly ever sees the reward)
+On a 6-step combination lock with 4 actions (4 ** 6 = 4096 combinations: a random episode opens it once in 4096)
 a 10%-noisy guide rolls in for the first h steps of every episode *inside* the sub-envs: PPO's rollout buffer holds
-only its own steps, with its own log-probabilities, and each episode starts for it where the guide stopped.
+only its own steps, with its own log-probabilities, and each episode starts for it where the guide stopped. Plain
+PPO with the same settings and as many environment steps is trained beside it, as the baseline: its entropy bonus
+explores enough to open this short lock in some seeds, so the comparison, not the lock's size, says what JSRL adds.
 ``num_timesteps`` counts PPO's steps; the guide's are logged as ``jsrl/guide_steps`` and both as ``jsrl/env_steps``.
-The callback prints its plan, one line per evaluation and the stages passed; the script prints the step accounting
-and the learner's success alone, and draws the curriculum into ``--out`` (needs matplotlib, the ``bench`` extra).
+The callback prints its plan, one line per evaluation and the stages passed; the script prints the step accounting,
+the learner's success alone beside plain PPO's, and draws the curriculum into ``--out`` (needs matplotlib, the
+``bench`` extra).
 Run: ``python examples/ppo_lock.py [--steps 12000] [--seed 0] [--out DIR]``, or ``--smoke`` for a run of seconds.
 """
 
@@ -51,9 +54,23 @@ def main() -> None:
     )
     success, _ = evaluate_policy(model, eval_env, n_eval_episodes=20)
     print(f"PPO + JSRL alone: opens the lock in {success:.0%} of 20 episodes")
+    # The baseline: the same PPO, as many environment steps as PPO and the guide took together.
+    plain = PPO(
+        "MlpPolicy",
+        make_vec_env("sb3_jsrl/CombinationLock-v0", n_envs=4, seed=args.seed, env_kwargs=LOCK),
+        policy_kwargs={"net_arch": [16]},
+        seed=args.seed,
+        **PPO_KWARGS,
+    )
+    plain.learn(model.num_timesteps + guide_steps)
+    plain_success, _ = evaluate_policy(plain, eval_env, n_eval_episodes=20)
+    print(f"plain PPO ({plain.num_timesteps} steps, the same settings): opens the lock in {plain_success:.0%} of 20 episodes")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    plot_curriculum(callback.curriculum, str(out / "curriculum.png"), title="PPO + JSRL, 6-step lock")
+    guide_return = None if callback.guide_measurement is None else callback.guide_measurement.mean_return
+    plot_curriculum(
+        callback.curriculum, str(out / "curriculum.png"), title="PPO + JSRL, 6-step lock", guide_return=guide_return
+    )
     print(f"Curriculum plot: {out / 'curriculum.png'}")
 
 

@@ -261,7 +261,7 @@ def curriculum_trace(curriculum: dict[str, Any], guide_return: float | None = No
         as the saved best when that exceeds every moving average the evaluations give, else no start)
     :return: one point per evaluation
     """
-    from sb3_jsrl.common.curriculum import Curriculum
+    from sb3_jsrl.common.curriculum import Curriculum, Judgement
 
     horizons = list(curriculum["horizons"])
     evaluations = list(curriculum.get("evaluations", []))
@@ -271,16 +271,24 @@ def curriculum_trace(curriculum: dict[str, Any], guide_return: float | None = No
             TracePoint(e["timestep"], e["stage"], horizons[after], e["mean_return"], e["statistic"], e["target"], e["passed"])
             for e, after in zip(evaluations, stages_after, strict=True)
         ]
-    replay = Curriculum.from_dict({**curriculum, "stage": 0, "evaluations": [], "best_moving_average": None})
-    judged = [replay.judge(e["timestep"], e["mean_return"]) for e in evaluations]
+
+    def judge_again(best: float | None) -> tuple[list[Judgement], float]:
+        # At each evaluation's saved stage: the stages are the run's, the replay gives only what the rule compared.
+        replay = Curriculum.from_dict({**curriculum, "stage": 0, "evaluations": [], "best_moving_average": best})
+        judged = []
+        for evaluation in evaluations:
+            replay.stage = evaluation["stage"]
+            judged.append(replay.judge(evaluation["timestep"], evaluation["mean_return"], advance=False))
+        return judged, replay.best_moving_average
+
+    judged, replayed_best = judge_again(guide_return)
     saved_best = curriculum.get("best_moving_average")
-    if guide_return is None and saved_best is not None and saved_best > replay.best_moving_average:
-        guide_return = saved_best
-    if guide_return is not None:
-        replay = Curriculum.from_dict({**curriculum, "stage": 0, "evaluations": [], "best_moving_average": guide_return})
-        judged = [replay.judge(e["timestep"], e["mean_return"]) for e in evaluations]
+    if guide_return is None and saved_best is not None and saved_best > replayed_best:
+        judged, _ = judge_again(saved_best)
     return [
-        TracePoint(e["timestep"], e["stage"], horizons[after], e["mean_return"], j.moving_average, j.target, j.advanced)
+        TracePoint(
+            e["timestep"], e["stage"], horizons[after], e["mean_return"], j.moving_average, j.target, after > e["stage"]
+        )
         for e, after, j in zip(evaluations, stages_after, judged, strict=True)
     ]
 

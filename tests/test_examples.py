@@ -18,7 +18,12 @@ EXPECTED = {
     "bc_pointmaze.py": ["BC guide alone: success", "SAC + JSRL alone: success"],
     "kuka_grasp.py": ["DQN + JSRL alone: grasp success", "after 4 expert steps"],
     "iql_pointmaze.py": ["IQL guide (20 offline updates", "IQL + JSRL alone: 1 episodes", "Curriculum plot"],
-    "ppo_lock.py": ["(jsrl/guide_steps)", "environment steps (jsrl/env_steps)", "PPO + JSRL alone: opens the lock"],
+    "ppo_lock.py": [
+        "(jsrl/guide_steps)",
+        "environment steps (jsrl/env_steps)",
+        "PPO + JSRL alone: opens the lock",
+        "plain PPO (",
+    ],
 }
 # Pictures the scripts draw into --out.
 PICTURES = {"iql_pointmaze.py": ["curriculum.png"], "ppo_lock.py": ["curriculum.png"]}
