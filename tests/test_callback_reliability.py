@@ -15,6 +15,10 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 
 from sb3_jsrl import EnvMethodGuide, JSRLCallback, JSRLVecEnvWrapper, find_jsrl_wrapper
 
+# Runs here that end before the callback's first evaluation do so on purpose: they test the roll-in, not the
+# curriculum (tests/test_callback_reliability.py checks the warning itself).
+pytestmark = pytest.mark.filterwarnings("ignore:JSRLCallback evaluates first at:UserWarning")
+
 ALGOS = [DQN, QRDQN, SAC, TD3]
 EPISODE = 5
 

@@ -28,6 +28,10 @@ from sb3_jsrl.data.offline import OfflineMixedDictReplayBuffer, OfflineMixedRepl
 from sb3_jsrl.envs.known_expert import KnownExpertEnv
 from sb3_jsrl.iql import IQL, advantage_weights, expectile_loss
 
+# Runs here that end before the callback's first evaluation do so on purpose: they test the roll-in, not the
+# curriculum (tests/test_callback_reliability.py checks the warning itself).
+pytestmark = pytest.mark.filterwarnings("ignore:JSRLCallback evaluates first at:UserWarning")
+
 TINY = {"net_arch": [16]}
 
 
