@@ -7,10 +7,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytest.importorskip("minari", reason='needs the "data" extra: pip install -e ".[data]"')
+
 import gymnasium as gym
 import minari
 import numpy as np
-import pytest
 import torch as th
 from bc_support import expert_dataset, register_toy_env
 from stable_baselines3.common.logger import configure
@@ -24,6 +27,10 @@ from sb3_jsrl.data import collect_dataset
 from sb3_jsrl.data.offline import OfflineMixedDictReplayBuffer, OfflineMixedReplayBuffer
 from sb3_jsrl.envs.known_expert import KnownExpertEnv
 from sb3_jsrl.iql import IQL, advantage_weights, expectile_loss
+
+# Runs here that end before the callback's first evaluation do so on purpose: they test the roll-in, not the
+# curriculum (tests/test_callback_reliability.py checks the warning itself).
+pytestmark = pytest.mark.filterwarnings("ignore:JSRLCallback evaluates first at:UserWarning")
 
 TINY = {"net_arch": [16]}
 
