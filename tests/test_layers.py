@@ -15,6 +15,7 @@ RANKS = {
     "data": 2,
     "bc": 3,
     "iql": 4,
+    "qtopt": 4,
     "guides": 5,
     "registration": 6,
     "zoo": 7,
