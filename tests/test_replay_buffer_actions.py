@@ -12,6 +12,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import SubprocVecEnv
 
 from sb3_jsrl import JSRLCallback
+from sb3_jsrl.qtopt import QTOpt
 
 HORIZON = 2
 GUIDE_BOX_ACTION = 1.0  # in [-2, 2]: SB3 stores it scaled, as 0.5
@@ -42,6 +43,7 @@ BOX_ALGOS = [
     (DDPG, {"action_noise": NormalActionNoise(np.zeros(1), 0.3 * np.ones(1))}),
     (TQC, {"policy_kwargs": {"net_arch": [8], "n_critics": 2, "n_quantiles": 5}}),
     (CrossQ, {"policy_kwargs": {"net_arch": [8]}}),
+    (QTOpt, {"exploration_epsilon": 0.3}),
 ]
 
 
@@ -113,8 +115,9 @@ class CountingGoalEnv(CountingEnv):
         return -(np.abs(achieved_goal - desired_goal).sum(axis=-1) > 0).astype(np.float32)
 
 
-def test_her_replay_buffer_on_dict_observations_stores_guide_actions():
-    model = SAC(
+@pytest.mark.parametrize("algo", [SAC, QTOpt])
+def test_her_replay_buffer_on_dict_observations_stores_guide_actions(algo):
+    model = algo(
         "MultiInputPolicy",
         make_vec_env(CountingGoalEnv, n_envs=1),
         replay_buffer_class=HerReplayBuffer,

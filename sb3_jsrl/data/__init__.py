@@ -1,4 +1,5 @@
-"""Offline data for guides: the one collection code path, local Minari datasets, a PointMaze generator, offline buffers."""
+"""Offline data for guides: the one collection code path, local Minari datasets, a PointMaze generator, offline buffers, replay
+buffers pre-filled from a dataset."""
 
 from sb3_jsrl.common.guides import RandomGuide
 from sb3_jsrl.data.collect import collect_dataset
@@ -12,6 +13,7 @@ from sb3_jsrl.data.offline import (
 )
 from sb3_jsrl.data.pointmaze import generate_pointmaze_dataset
 from sb3_jsrl.data.policies import resolve_policy
+from sb3_jsrl.data.prefill import prefill_replay_buffer
 from sb3_jsrl.envs.pointmaze import PointMazeExpert, make_pointmaze_env
 
 __all__ = [
@@ -30,5 +32,6 @@ __all__ = [
     "load_dataset",
     "local_dataset_ids",
     "make_pointmaze_env",
+    "prefill_replay_buffer",
     "resolve_policy",
 ]

@@ -1,6 +1,7 @@
 """Offline data mixed into every training batch (paper, appendix: 25% of each batch offline, 75% online), as replay
 buffer classes that SB3 builds itself through ``replay_buffer_class`` / ``replay_buffer_kwargs``."""
 
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -70,12 +71,27 @@ def dataset_to_replay_buffer(
         n_envs=1,
         handle_timeout_termination=True,
     )
+    for transition in dataset_transitions(data, observation_space, action_space):
+        buffer.add(*transition)
+    return buffer
+
+
+def dataset_transitions(
+    data: MinariDataset, observation_space: spaces.Space, action_space: spaces.Space
+) -> Iterator[tuple[Any, Any, np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]]:
+    """
+    :param data: a loaded and checked Minari dataset (:func:`~sb3_jsrl.data.load_dataset`, :func:`~sb3_jsrl.data.check_spaces`)
+    :param observation_space: the learner's observation space
+    :param action_space: the learner's action space
+    :return: the dataset's transitions in order, each as the arguments of ``ReplayBuffer.add`` for one env
+        (observation, next observation, action as SB3 stores it, reward, done, infos with ``TimeLimit.truncated``)
+    """
     for episode in data.iterate_episodes():
         observations = _as_buffer_observations(episode.observations, data.observation_space, observation_space)
         actions = scale_actions(np.asarray(episode.actions), action_space)
         for step in range(len(actions)):
             terminated, truncated = bool(episode.terminations[step]), bool(episode.truncations[step])
-            buffer.add(
+            yield (
                 _transition_observation(observations, step),
                 _transition_observation(observations, step + 1),
                 np.asarray(actions[step])[None],
@@ -83,7 +99,6 @@ def dataset_to_replay_buffer(
                 np.array([terminated or truncated]),
                 [{"TimeLimit.truncated": truncated and not terminated}],
             )
-    return buffer
 
 
 def _concatenate(first: Any, second: Any) -> Any:

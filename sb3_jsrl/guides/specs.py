@@ -59,6 +59,13 @@ def iql_file(path: Path, venv: VecEnv | None = None, trusted: bool = False) -> A
     return load_model(IQL, path, env=venv, trusted=trusted)
 
 
+def qtopt_file(path: Path, venv: VecEnv | None = None, trusted: bool = False) -> Any:
+    """A saved :class:`~sb3_jsrl.qtopt.QTOpt` model, loaded the safe way (no unpickling) unless ``trusted``."""
+    from sb3_jsrl.qtopt import QTOpt
+
+    return load_model(QTOpt, path, env=venv, trusted=trusted)
+
+
 NAMED_GUIDES: dict[str, Callable[..., Any]] = {
     "kuka_expert": expert,
     "expert": expert,
@@ -66,4 +73,4 @@ NAMED_GUIDES: dict[str, Callable[..., Any]] = {
     "combination_lock": combination_lock,
     "mountain_car": mountain_car,
 }
-GUIDE_KINDS: dict[str, Callable[..., Any]] = {"bc": bc_file, "iql": iql_file}
+GUIDE_KINDS: dict[str, Callable[..., Any]] = {"bc": bc_file, "iql": iql_file, "qtopt": qtopt_file}

@@ -50,13 +50,13 @@ def cem_maximise(
     best_action = th.zeros((batch_size, action_dim), device=device)
     best_value = th.full((batch_size,), -th.inf, device=device)
     for iteration in range(iterations):
-        if iteration > 0:
-            noise = th.randn(shape, generator=generator, device=device)
-            candidates = (mean.unsqueeze(1) + std.unsqueeze(1) * noise).clamp(-1.0, 1.0)
         values = objective(candidates)
         elite_values, elite_indices = values.topk(elites, dim=1)
         elite = candidates.gather(1, elite_indices.unsqueeze(-1).expand(-1, -1, action_dim))
-        mean, std = elite.mean(dim=1), elite.std(dim=1, unbiased=False)
+        if iteration + 1 < iterations:
+            mean, std = elite.mean(dim=1, keepdim=True), elite.std(dim=1, unbiased=False, keepdim=True)
+            noise = th.randn(shape, generator=generator, device=device)
+            candidates = (mean + std * noise).clamp(-1.0, 1.0)
         improved = elite_values[:, 0] > best_value
         best_action = th.where(improved.unsqueeze(-1), elite[:, 0], best_action)
         best_value = th.where(improved, elite_values[:, 0], best_value)

@@ -13,10 +13,12 @@ JSRL_ALGOS: dict[str, str] = {
     "qrdqn_jsrl": "qrdqn",
     "tqc_jsrl": "tqc",
     "iql_jsrl": "iql",
+    "qtopt_jsrl": "qtopt",
 }
 
-#: sb3-jsrl's own algorithms, added to the zoo under their own names (``--algo iql``: the IQL paper's baseline).
-PACKAGE_ALGOS = ("iql",)
+#: sb3-jsrl's own algorithms, added to the zoo under their own names (``--algo iql``: the IQL paper's baseline;
+#: ``--algo qtopt``: the JSRL paper's grasping learner).
+PACKAGE_ALGOS = ("iql", "qtopt")
 
 
 def register_zoo_algorithms() -> None:
@@ -28,11 +30,13 @@ def register_zoo_algorithms() -> None:
     from rl_zoo3 import hyperparams_opt, utils
 
     from sb3_jsrl.iql import IQL
+    from sb3_jsrl.qtopt import QTOpt
 
     utils.ALGOS["iql"] = IQL
+    utils.ALGOS["qtopt"] = QTOpt
     for jsrl_name, base_name in JSRL_ALGOS.items():
         utils.ALGOS[jsrl_name] = utils.ALGOS[base_name]
-        # The zoo has no search space for IQL: -optimize is for the algorithms it knows.
+        # The zoo has no search space for IQL or QT-Opt: -optimize is for the algorithms it knows.
         if base_name in hyperparams_opt.HYPERPARAMS_SAMPLER:
             hyperparams_opt.HYPERPARAMS_SAMPLER[jsrl_name] = hyperparams_opt.HYPERPARAMS_SAMPLER[base_name]
             hyperparams_opt.HYPERPARAMS_CONVERTER[jsrl_name] = hyperparams_opt.HYPERPARAMS_CONVERTER[base_name]
