@@ -112,6 +112,14 @@ class QNetwork(BasePolicy):
         """
         return self.state_layer(self.extract_features(obs, self.features_extractor))
 
+    def preprocessed_embedding(self, preprocessed: PyTorchObs) -> th.Tensor:
+        """
+        :param preprocessed: a batch of observations after SB3's ``preprocess_obs`` (images as floats in [0, 1]), which
+            networks of the same spaces can share
+        :return: :meth:`state_embedding` of the batch
+        """
+        return self.state_layer(self.features_extractor(preprocessed))
+
     def fused_values(self, embedding: th.Tensor, actions: th.Tensor) -> th.Tensor:
         """
         :param embedding: :meth:`state_embedding` of a batch of states, ``(batch, net_arch[0])``

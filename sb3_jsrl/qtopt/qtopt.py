@@ -15,6 +15,7 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.preprocessing import preprocess_obs
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 
@@ -183,10 +184,14 @@ class QTOpt(OffPolicyAlgorithm):
         self.batch_norm_stats_target = get_parameters_by_name(self.q_net_target, ["running_"])
 
     def _bootstrap_values(self, next_observations: Any) -> th.Tensor:
-        """``min(Q_target, Q_lagged)(s', a*)`` with ``a*`` the CEM argmax of ``Q_target``: one encoding per network."""
-        embedding = self.q_net_target.state_embedding(next_observations)
-        next_actions, target_values = self.policy.maximise(self.q_net_target, embedding)
-        lagged_values = self.q_net_lagged(next_observations, next_actions).squeeze(-1)
+        """``min(Q_target, Q_lagged)(s', a*)`` with ``a*`` the CEM argmax of ``Q_target``: one encoding per network, of
+        observations preprocessed once."""
+        preprocessed = preprocess_obs(next_observations, self.observation_space, self.policy.normalize_images)
+        next_actions, target_values = self.policy.maximise(
+            self.q_net_target, self.q_net_target.preprocessed_embedding(preprocessed)
+        )
+        lagged_embedding = self.q_net_lagged.preprocessed_embedding(preprocessed)
+        lagged_values = self.q_net_lagged.fused_values(lagged_embedding, next_actions).squeeze(-1)
         return th.minimum(target_values, lagged_values).unsqueeze(-1)
 
     def _update_targets(self) -> None:
