@@ -108,7 +108,8 @@ def kuka(args: argparse.Namespace) -> None:
         f"{args.rounds} rounds in turns, one torch thread, batch 128, one update per `train_freq` steps; kuka_speed.csv "
         "has every run.",
         "",
-        "| learner | set-up (CPU s) | warm-up steps per CPU s (env + buffer) | steady state: CPU ms per step | steps per CPU s |",
+        "| learner | set-up (CPU s) | warm-up steps per CPU s (env + buffer) | steady state: CPU ms per step "
+        "| steps per CPU s |",
         "|---|---|---|---|---|",
     ]
     for name in KUKA_LEARNERS:
