@@ -145,7 +145,7 @@ def test_packaged_configs_and_default_conf_file():
         default_config("sac")
 
 
-@pytest.mark.parametrize("algo", ["sac_jsrl", "tqc_jsrl"])
+@pytest.mark.parametrize("algo", ["sac_jsrl", "tqc_jsrl", "qtopt_jsrl"])
 def test_the_kuka_configs_cover_every_registered_kuka_version(algo):
     kuka_ids = sorted(env_id for env_id in gym.registry if env_id.startswith("sb3_jsrl/Kuka"))
     assert len(kuka_ids) == 6
