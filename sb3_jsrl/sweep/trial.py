@@ -47,15 +47,17 @@ Curve = list[list[float | int | None]]
 
 def algorithm_class(name: str) -> type[BaseAlgorithm]:
     """
-    :param name: an SB3 or sb3-contrib algorithm, or the package's IQL, any case (``dqn``, ``SAC``, ``qrdqn``, ``iql``)
+    :param name: an SB3 or sb3-contrib algorithm, or the package's IQL or QT-Opt, any case (``dqn``, ``SAC``, ``iql``,
+        ``qtopt``)
     :return: its class
     """
     import sb3_contrib
     import stable_baselines3
 
     from sb3_jsrl.iql import IQL
+    from sb3_jsrl.qtopt import QTOpt
 
-    classes: dict[str, type[BaseAlgorithm]] = {"iql": IQL}
+    classes: dict[str, type[BaseAlgorithm]] = {"iql": IQL, "qtopt": QTOpt}
     for module in (stable_baselines3, sb3_contrib):
         for attribute in module.__all__:
             value = getattr(module, attribute)
