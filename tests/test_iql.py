@@ -2,10 +2,6 @@
 IQL beating BC on mixed-quality data, and JSRL with an IQL guide and an IQL learner."""
 
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import gymnasium as gym
 import minari
@@ -15,6 +11,7 @@ import torch as th
 from bc_support import expert_dataset, register_toy_env
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
+from zoo_support import train_in_zoo
 
 from sb3_jsrl import JSRLCallback
 from sb3_jsrl.bc import train_bc
@@ -278,16 +275,7 @@ MountainCarContinuous-v0:
 
 @pytest.mark.slow
 def test_jsrl_zoo_trains_an_iql_jsrl_learner(tmp_path):
-    (tmp_path / "iql_jsrl.yml").write_text(ZOO_CONFIG)
-    repo = Path(__file__).resolve().parent.parent
-    env = {**os.environ, "PYTHONPATH": f"{repo}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    arguments = ["-m", "sb3_jsrl.zoo", "train", "--algo", "iql_jsrl", "--env", "MountainCarContinuous-v0"]
-    arguments += ["-conf", "iql_jsrl.yml", "--seed", "0", "--num-threads", "1", "--eval-freq", "-1"]
-    completed = subprocess.run(
-        [sys.executable, *arguments], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300
-    )
-    assert completed.returncode == 0, completed.stderr[-3000:]
-    model = IQL.load(tmp_path / "logs" / "iql_jsrl" / "MountainCarContinuous-v0_1" / "MountainCarContinuous-v0.zip")
+    model = IQL.load(train_in_zoo(tmp_path, "iql_jsrl", "MountainCarContinuous-v0", ZOO_CONFIG))
     assert model.num_timesteps == 300 and model.jsrl_state["strategy"] == "curriculum"
 
 

@@ -1,10 +1,5 @@
 """QT-Opt (sb3_jsrl.qtopt): an SB3 algorithm for Box actions, its CEM, its target, its files, and JSRL with it."""
 
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -14,6 +9,7 @@ from gymnasium import spaces
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.torch_layers import FlattenExtractor
+from zoo_support import train_in_zoo
 
 from sb3_jsrl import JSRLCallback, load_guide
 from sb3_jsrl.common.model_loading import load_model
@@ -319,14 +315,5 @@ MountainCarContinuous-v0:
 
 @pytest.mark.slow
 def test_jsrl_zoo_trains_a_qtopt_jsrl_learner(tmp_path):
-    (tmp_path / "qtopt_jsrl.yml").write_text(ZOO_CONFIG)
-    repo = Path(__file__).resolve().parent.parent
-    env = {**os.environ, "PYTHONPATH": f"{repo}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    arguments = ["-m", "sb3_jsrl.zoo", "train", "--algo", "qtopt_jsrl", "--env", "MountainCarContinuous-v0"]
-    arguments += ["-conf", "qtopt_jsrl.yml", "--seed", "0", "--num-threads", "1", "--eval-freq", "-1"]
-    completed = subprocess.run(
-        [sys.executable, *arguments], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300
-    )
-    assert completed.returncode == 0, completed.stderr[-3000:]
-    model = QTOpt.load(tmp_path / "logs" / "qtopt_jsrl" / "MountainCarContinuous-v0_1" / "MountainCarContinuous-v0.zip")
+    model = QTOpt.load(train_in_zoo(tmp_path, "qtopt_jsrl", "MountainCarContinuous-v0", ZOO_CONFIG))
     assert model.num_timesteps == 300 and model.jsrl_state["strategy"] == "curriculum" and model.cem_samples == 16
