@@ -2,9 +2,9 @@
 CoRL 2018, https://arxiv.org/abs/1806.10293) on SB3's off-policy machinery: Q-learning over a continuous action box,
 the maximisation over actions, in acting and in the Bellman target, done by the cross-entropy method (CEM).
 
-The update follows the paper's clipped double Q-learning, as TF-Agents' ``QtOptAgent`` computes it: the next action is
-the CEM argmax of the target network, its value the minimum of the target network's and the lagged target network's
-``Q`` at that action. One machine does what the original spread over collectors and Bellman updaters (docs/qtopt.md)."""
+The update follows the paper's clipped double Q-learning with two lagged networks: the next action is the CEM argmax
+of the target network, its value the minimum of the target network's and the lagged target network's ``Q`` at that
+action (TF-Agents' ``QtOptAgent`` takes the minimum over two further copies, a third target network). One machine does what the original spread over collectors and Bellman updaters (docs/qtopt.md)."""
 
 from typing import Any, ClassVar, Literal, TypeVar
 
