@@ -4,7 +4,8 @@ the maximisation over actions, in acting and in the Bellman target, done by the 
 
 The update follows the paper's clipped double Q-learning with two lagged networks: the next action is the CEM argmax
 of the target network, its value the minimum of the target network's and the lagged target network's ``Q`` at that
-action (TF-Agents' ``QtOptAgent`` takes the minimum over two further copies, a third target network). One machine does what the original spread over collectors and Bellman updaters (docs/qtopt.md)."""
+action (TF-Agents' ``QtOptAgent`` takes the minimum over two further copies, a third target network). One machine
+does what the original spread over collectors and Bellman updaters (docs/qtopt.md)."""
 
 from typing import Any, ClassVar, Literal, TypeVar
 
