@@ -76,8 +76,9 @@ def iql_file(path: Path, venv: "VecEnv | None" = None, trusted: bool = False) ->
     return load_model(IQL, path, env=venv, trusted=trusted)
 
 
-def qtopt_file(path: Path, venv: VecEnv | None = None, trusted: bool = False) -> Any:
+def qtopt_file(path: Path, venv: "VecEnv | None" = None, trusted: bool = False) -> Any:
     """A saved :class:`~sb3_jsrl.qtopt.QTOpt` model, loaded the safe way (no unpickling) unless ``trusted``."""
+    from sb3_jsrl.common.model_loading import load_model
     from sb3_jsrl.qtopt import QTOpt
 
     return load_model(QTOpt, path, env=venv, trusted=trusted)
