@@ -58,6 +58,17 @@ def test_a_task_supplies_the_guide_and_the_method_overrides_it():
     assert spec_from_dict(raw).base_of("jsrl") == "dqn2"
 
 
+def test_a_seed_placeholder_in_env_kwargs_draws_the_lock_per_seed():
+    spec = load_spec(REPO / "experiments" / "lock_theorem.yml")
+    kwargs = {seed: spec.trial_config("lock8", "dqn_theorem", seed)["env_kwargs"] for seed in (0, 3)}
+    assert kwargs == {0: {"horizon": 8, "combination_seed": 0}, 3: {"horizon": 8, "combination_seed": 3}}
+    assert spec.trial_config("lock8", "dqn_theorem", 3)["policy"] == "ZeroQUniformTieMlpPolicy"
+    raw = copy.deepcopy(SPEC)
+    raw["tasks"]["lock4"]["env_kwargs"]["label"] = "{nothing}"
+    with pytest.raises(ValueError, match=r"env_kwargs.*names \{nothing\}"):
+        spec_from_dict(raw)
+
+
 def test_a_task_fills_its_vars_into_every_method():
     raw = copy.deepcopy(SPEC)
     raw["tasks"] = {

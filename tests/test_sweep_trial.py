@@ -145,6 +145,38 @@ def test_the_zero_q_head_policy_starts_every_q_value_at_zero():
         assert th.count_nonzero(network(observations)) == 0
 
 
+def test_the_theorem_policy_breaks_greedy_ties_uniformly_from_the_model_seed():
+    from stable_baselines3 import DQN
+
+    from sb3_jsrl.sweep.policies import SWEEP_POLICIES
+
+    def greedy_actions(policy: str, seed: int) -> np.ndarray:
+        model = DQN(SWEEP_POLICIES[policy][1], "sb3_jsrl/CombinationLock-v0", policy_kwargs={"net_arch": [8]}, seed=seed)
+        observations = np.tile(np.eye(13, dtype=np.float32), (100, 1))  # every Q-value 0: all four actions tie
+        return model.predict(observations, deterministic=True)[0]
+
+    first = greedy_actions("ZeroQHeadMlpPolicy", 0)
+    assert (first == 0).all()  # the committed lock_theory results' learner: ties to action 0
+    uniform = greedy_actions("ZeroQUniformTieMlpPolicy", 0)
+    counts = np.bincount(uniform, minlength=4)
+    # 1300 uniform draws over 4 actions: 325 each, sd 15.6; 250-400 is beyond 4.8 sd either way.
+    assert ((250 < counts) & (counts < 400)).all(), counts
+    assert np.array_equal(uniform, greedy_actions("ZeroQUniformTieMlpPolicy", 0))  # the model's seed fixes the draws
+    assert not np.array_equal(uniform, greedy_actions("ZeroQUniformTieMlpPolicy", 1))
+
+
+def test_the_theorem_policy_takes_the_greedy_action_when_it_is_unique():
+    from stable_baselines3 import DQN
+
+    from sb3_jsrl.sweep.policies import SWEEP_POLICIES
+
+    model = DQN(SWEEP_POLICIES["ZeroQUniformTieMlpPolicy"][1], "sb3_jsrl/CombinationLock-v0", policy_kwargs={"net_arch": [8]})
+    with th.no_grad():
+        model.q_net.q_net[-1].bias[:] = th.tensor([0.0, 0.0, 0.5, 0.0])
+    observations = np.tile(np.eye(13, dtype=np.float32), (10, 1))
+    assert (model.predict(observations, deterministic=True)[0] == 2).all()
+
+
 def test_the_trial_command_reproduces_the_curve(tmp_path: Path):
     raw = {
         "name": "tiny",

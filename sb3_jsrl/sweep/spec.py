@@ -113,7 +113,7 @@ class SweepSpec:
             "trial_kind": self.trial_kind,
             "busy_seconds": self.busy_seconds,
             "env": task_entry["env"],
-            "env_kwargs": {**method_entry["zoo_env_kwargs"], **task_entry["env_kwargs"]},
+            "env_kwargs": _env_kwargs({**method_entry["zoo_env_kwargs"], **task_entry["env_kwargs"]}, seed, values, where),
             "algo": method_entry["algo"],
             "policy": method_entry["policy"],
             "n_envs": method_entry["n_envs"],
@@ -141,6 +141,18 @@ def _substitute(value: Any, values: dict[str, str], where: str) -> Any:
         return values[match.group(1)]
 
     return _PLACEHOLDER.sub(replace, value)
+
+
+def _env_kwargs(env_kwargs: dict[str, Any], seed: int, values: dict[str, str], where: str) -> dict[str, Any]:
+    """
+    :return: ``env_kwargs`` for one trial: a value that is exactly ``"{seed}"`` becomes the trial's seed as an integer
+        (e.g. the combination lock's ``combination_seed``, a combination per seed), other strings are filled in as
+        a method's are
+    """
+    return {
+        key: seed if value == "{seed}" else _substitute(value, values, f"{where} env_kwargs")
+        for key, value in env_kwargs.items()
+    }
 
 
 def _mapping(value: Any, where: str) -> dict[str, Any]:
