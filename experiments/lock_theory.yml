@@ -5,6 +5,8 @@
 # never do are censored at the budget.
 #   sb3-jsrl sweep run experiments/lock_theory.yml --storage runs/lock_theory
 #   python benchmarks/lock_theory_fit.py runs/lock_theory     (steps to open vs H, exponential and polynomial fits)
+# Core-hours: 140 trials, about 0.6 (17 minutes on 2 free cores). Kept for the committed results; the second pass,
+# with a combination per seed and the theorem's tie-breaking, is experiments/lock_theorem.yml.
 name: lock_theory
 budget: 50000
 eval: {freq: 500, episodes: 10, stop_at_success: 0.9}

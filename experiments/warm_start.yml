@@ -9,6 +9,8 @@
 #   sb3-jsrl pointmaze --maze medium --transitions 10000 --noise 0.2 --dataset-id jsrl/pointmaze-medium/noisy-10k-v0 --seed 0
 #   sb3-jsrl bc --dataset jsrl/pointmaze-medium/noisy-10k-v0 --out runs/guides/bc_medium_10k.pt --net-arch 64 64 \
 #     --seed 0 --eval-env sb3_jsrl/PointMaze-v0 --eval-env-kwargs '{"maze": "medium"}' --eval-episodes 50
+# Core-hours: 15 trials of 20k SAC steps, 3-13 core-hours (12-52 minutes a trial, by the machine's load); the warm start
+# of critic and actor and SAC with its entropy coefficient fixed (issue #37) are to be added as methods.
 # then, from the same folder (the guide path is relative to the working directory):
 #   sb3-jsrl sweep run experiments/warm_start.yml --storage runs/warm_start
 #   sb3-jsrl sweep report runs/warm_start
@@ -26,4 +28,5 @@ methods:
     hyperparams: {learning_starts: 1000, policy_kwargs: {net_arch: [64, 64]}}
   # horizons [0]: the guide never acts; it only gives the learner its weights (JSRLCallback(warm_start=True)).
   warm_start: {<<: *sac, jsrl: {warm_start: true, horizons: [0], n_horizon_episodes: 5}}
-  jsrl: {<<: *sac, jsrl: {eval_freq: 1000, n_horizon_episodes: 20}}
+  # H1 from the paper's 100 guide episodes (the committed results: 20, experiments/results/warm_start/warm_start.yml).
+  jsrl: {<<: *sac, jsrl: {eval_freq: 1000, n_horizon_episodes: 100}}
