@@ -19,6 +19,10 @@ format:
 docs:
 	sphinx-build -W --keep-going -b html docs docs/_build/html
 
+# Every table and quoted figure of docs/reproduction.md (and README's headline) from the committed results.
+reproduction-tables:
+	python benchmarks/reproduction_tables.py
+
 check: lint type test
 
-.PHONY: test type lint format docs check
+.PHONY: test type lint format docs check reproduction-tables
