@@ -341,6 +341,40 @@ def test_report_on_a_partial_sweep(tmp_path: Path):
     assert scores[0] == "task,method,seed,timestep,mean_return,success_rate" and len(scores) == 1 + 16
 
 
+def test_a_trial_records_its_guide_files_digest(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    import hashlib
+
+    from stable_baselines3 import DQN
+
+    monkeypatch.chdir(tmp_path)  # a guide's relative path resolves from the working folder, in the trial as here
+    DQN("MlpPolicy", "sb3_jsrl/CombinationLock-v0", policy_kwargs={"net_arch": [8]}).save("guide.zip")
+    raw = tiny_raw()
+    raw["tasks"]["lock4"]["env_kwargs"] = {"horizon": 12}
+    raw["methods"]["jsrl"]["jsrl"] = {**GUIDE, "guide": "dqn:guide.zip"}
+    spec = spec_from_dict(raw)
+    assert execute_trial(spec.trial_config("lock4", "jsrl", 0), "runs", "", owner="me")["status"] == "finished"
+    assert execute_trial(spec.trial_config("lock4", "dqn", 0), "runs", "", owner="me")["status"] == "finished"
+    digest = hashlib.sha256(Path("guide.zip").read_bytes()).hexdigest()
+    assert read_result(open_storage("runs"), trial_key("lock4", "jsrl", 0))["guide_sha256"] == digest
+    assert read_result(open_storage("runs"), trial_key("lock4", "dqn", 0))["guide_sha256"] is None
+
+
+def test_the_report_names_a_cell_whose_seeds_ran_behind_different_guides(tmp_path: Path):
+    from sb3_jsrl.sweep.runner import record_spec
+
+    record_spec(tiny_spec(seeds=[0, 1, 2, 3, 4]), open_storage(tmp_path))
+    _fake_five_seeds(tmp_path)
+    for seed in range(5):
+        for method in ("jsrl", "dqn"):
+            result_file = Path(trial_dir(tmp_path, "lock4", method, seed)) / "result.json"
+            result = json.loads(result_file.read_text())
+            result["guide_sha256"] = None if method == "dqn" else ("a" if seed < 3 else "b") * 64
+            result_file.write_text(json.dumps(result))
+    report = write_report(tmp_path, reps=50)
+    assert f"- lock4/jsrl: seeds [0, 1, 2] behind {'a' * 12}; seeds [3, 4] behind {'b' * 12}" in report
+    assert "lock4/dqn:" not in report
+
+
 def _fake_five_seeds(storage: Path) -> None:
     """Five seeds of lock4 with different scores, jsrl above dqn: what a bootstrap can resample differently."""
     for seed, (low, high) in enumerate([(0.3, 0.5), (0.2, 0.6), (0.4, 0.9), (0.1, 0.3), (0.5, 0.7)]):

@@ -282,6 +282,25 @@ def _status(storage: Storage, sweep: dict[str, Any], table: Any) -> tuple[list[s
     return missing, failed
 
 
+def _mixed_guides(storage: Storage) -> list[str]:
+    """
+    :return: one line per cell whose trials ran behind guide files with different digests (``guide_sha256`` in
+        their ``result.json``): its seeds are two batches, not one sample
+    """
+    digests: dict[tuple[str, str], dict[str, list[int]]] = {}
+    for key in storage.find("trials", RESULT):
+        result = read_result(storage, key.rsplit("/", 1)[0])
+        if result is not None and result.get("guide_sha256"):
+            cell = digests.setdefault((result["task"], result["method"]), {})
+            cell.setdefault(result["guide_sha256"], []).append(int(result["seed"]))
+    return [
+        f"{task}/{method}: "
+        + "; ".join(f"seeds {sorted(seeds)} behind {digest[:12]}" for digest, seeds in sorted(cell.items()))
+        for (task, method), cell in sorted(digests.items())
+        if len(cell) > 1
+    ]
+
+
 def _task_section(
     table: Any,
     task: str,
@@ -425,6 +444,14 @@ def _write_report(storage: Storage, reps: int, earlier: Sequence[str | Path]) ->
         lines += [f"Missing ({len(missing)}): {shown}.", ""]
     if failed:
         lines += [f"Failed (see their error.txt): {', '.join(failed)}.", ""]
+    mixed = _mixed_guides(storage)
+    if mixed:
+        lines += [
+            "Cells whose seeds ran behind different guide files (SHA-256 of the file):",
+            "",
+            *(f"- {m}" for m in mixed),
+            "",
+        ]
     seeds = list(sweep["seeds"])
     grid_scores = scores[scores["seed"].isin(seeds)]
     for task in tasks:

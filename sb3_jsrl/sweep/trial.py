@@ -2,6 +2,7 @@
 
 import copy
 import functools
+import hashlib
 import importlib.metadata
 import json
 import os
@@ -251,6 +252,20 @@ def _heartbeat(storage: Storage, key: str, owner: str, stop: threading.Event) ->
         refresh_claim(storage, key, owner)
 
 
+def guide_digest(guide: Any) -> str | None:
+    """
+    :param guide: a trial's ``jsrl.guide`` spec
+    :return: the SHA-256 of the file a ``KIND:path`` spec names, resolved from the working folder as the trial
+        resolves it (a guide remade on another machine is another guide, and its seeds another batch); None for a
+        guide without a file (``combination_lock``, a callable)
+    """
+    if not isinstance(guide, str):
+        return None
+    _, separator, path = guide.partition("?")[0].partition(":")
+    file = Path(path).expanduser()
+    return hashlib.sha256(file.read_bytes()).hexdigest() if separator and file.is_file() else None
+
+
 def execute_trial(config: dict[str, Any], storage: str, command: str, owner: str, attempt: int = 1) -> dict[str, Any]:
     """
     Run one trial unless it is finished or another writer holds it, and write ``result.json`` last (its presence
@@ -275,7 +290,11 @@ def execute_trial(config: dict[str, Any], storage: str, command: str, owner: str
             return {"status": "skipped"}
         th.set_num_threads(max(1, int(config["resources"]["cpu"])))
         # Before training: the checkout may move on while the trial runs, and the record is of the code that ran.
-        code = {"versions": dict(versions()), "git_commit": git_commit()}
+        code = {
+            "versions": dict(versions()),
+            "git_commit": git_commit(),
+            "guide_sha256": guide_digest((config["jsrl"] or {}).get("guide")),
+        }
         start = time.perf_counter()
         try:
             curve = busy(config) if config["trial_kind"] == "busy" else train(config, store, key)
