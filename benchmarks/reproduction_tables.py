@@ -779,7 +779,7 @@ def block_readme_headline(results: Results) -> str:
             f"- **Combination lock** (Theorems 4.1 / 4.3, H = 20): DQN + JSRL opens it in {int(np.isfinite(jsrl20).sum())} "
             f"of {jsrl20.size} seeds within a median {np.median(jsrl20):.0f} steps, DQN alone in "
             f"{int(np.isfinite(dqn20).sum())} of {dqn20.size} within {budget} "
-            "([the lock](docs/reproduction.md#the-combination-lock-theorems-4-1-and-4-3)).",
+            "([the lock](docs/reproduction.md#the-combination-lock-theorems-41-and-43)).",
             "- **Table 1** (PointMaze Large, IQL guide, 10k online steps): JSRL against IQL fine-tuning on 100 new "
             "episodes, "
             + ", ".join(f"{s} {fmt(large[s]['jsrl'][0])} vs {fmt(large[s]['iql'][0])}" for s in large)  # type: ignore[index]
