@@ -739,14 +739,15 @@ def block_summary(results: Results) -> str:
                 f"{p_jsrl} vs {p_iql} | {interval_text(jsrl)} vs {interval_text(iql)} (100 new episodes) | "  # type: ignore[arg-type]
                 f"{holds(p_jsrl, p_iql, relation(jsrl, iql))} | {BEFORE_RULE} |"  # type: ignore[arg-type]
             )
+    baseline = {20: "ours: DQN alone", 200: "the paper's with the demonstrations in its buffer; ours: DQN alone, without"}
     for demonstrations in (20, 200):
         dqn = kuka_cell(results, "dqn")["new"]
         for kind in ("jsrl", "jsrl_random"):
             ours = kuka_cell(results, kuka_method(kind, demonstrations))["new"]
             paper = PAPER_TABLE_2[demonstrations]
             lines.append(
-                f"| Table 2: {KUKA_NAMES[kind].split(' (')[0]} against QT-Opt (ours: DQN alone), {demonstrations} "
-                f"demonstrations | {paper[kind]:.2f} vs {paper['dqn']:.2f} | {interval_text(ours)} vs "
+                f"| Table 2: {KUKA_NAMES[kind].split(' (')[0]} against QT-Opt ({baseline[demonstrations]}), "
+                f"{demonstrations} demonstrations | {paper[kind]:.2f} vs {paper['dqn']:.2f} | {interval_text(ours)} vs "
                 f"{interval_text(dqn)} (100 new episodes) "
                 f"| {holds(paper[kind], paper['dqn'], relation(ours, dqn))} | {BEFORE_RULE} |"
             )
