@@ -570,10 +570,38 @@ def first_jsrl(spec: dict[str, Any]) -> dict[str, Any]:
     return next((m for m in spec["methods"].values() if m.get("jsrl") and "strategy" not in m["jsrl"]), {})
 
 
+def algorithms(spec: dict[str, Any]) -> str:
+    """:return: the algorithms of a spec's methods"""
+    return ", ".join(sorted({method["algo"] for method in spec["methods"].values()}))
+
+
 def hyper(spec: dict[str, Any], key: str) -> str:
     """:return: the values the spec's methods give a hyperparameter (``SB3's default`` where none does)"""
     values = {str(m["hyperparams"][key]) for m in spec["methods"].values() if key in m.get("hyperparams", {})}
     return ", ".join(sorted(values)) or "SB3's default"
+
+
+def curriculum_settings(
+    paper: Sequence[str], why: Sequence[str]
+) -> list[tuple[str, str, Callable[[dict[str, Any]], str], str]]:
+    """
+    :param paper: the paper's n stages, window, guide episodes for H1 and evaluation interval
+    :param why: why ours differ, in the same order
+    :return: the Settings rows of a spec's curriculum arm (its first JSRL method without ``strategy``)
+    """
+    readers: list[Callable[[dict[str, Any]], str]] = [
+        lambda s: str(jsrl_option(first_jsrl(s), "n_stages", 10)),
+        lambda s: str(jsrl_option(first_jsrl(s), "window", 3)),
+        lambda s: str(jsrl_option(first_jsrl(s), "n_guide_episodes", 100)),
+        lambda s: f"{jsrl_option(first_jsrl(s), 'eval_freq', 10000):,}",
+    ]
+    names = [
+        "stages n",
+        "moving-average window",
+        "guide episodes for H1 (`n_guide_episodes`, was `n_horizon_episodes`)",
+        "curriculum judged every (env steps)",
+    ]
+    return list(zip(names, paper, readers, why, strict=True))
 
 
 def block_settings_lock(results: Results) -> str:
@@ -629,19 +657,14 @@ def block_settings_pointmaze(results: Results) -> str:
             "[256, 256] cost twice the CPU per update",
         ),
         ("offline share of a batch", "25%", lambda s: hyper(s, "offline_fraction"), "-"),
-        ("stages n", "10", lambda s: str(jsrl_option(first_jsrl(s), "n_stages", 10)), "5 in the committed grid"),
-        ("moving-average window", "5", lambda s: str(jsrl_option(first_jsrl(s), "window", 3)), "3 in the committed grid"),
-        (
-            "guide episodes for H1 (`n_guide_episodes`, was `n_horizon_episodes`)",
-            "100",
-            lambda s: str(jsrl_option(first_jsrl(s), "n_guide_episodes", 100)),
-            "20 in the committed grid",
-        ),
-        (
-            "curriculum judged every (env steps)",
-            "10,000",
-            lambda s: f"{jsrl_option(first_jsrl(s), 'eval_freq', 10000):,}",
-            "10 stages x 5 evaluations must fit in the budget",
+        *curriculum_settings(
+            ("10", "5", "100", "10,000"),
+            (
+                "5 in the committed grid",
+                "3 in the committed grid",
+                "20 in the committed grid",
+                "10 x 5 evaluations in the budget",
+            ),
         ),
         ("seeds", "20", lambda s: str(len(s["seeds"])), "CPU budget"),
     ]
@@ -660,21 +683,13 @@ def block_settings_kuka(results: Results) -> str:
         (
             "learner",
             "QT-Opt (CEM over continuous actions)",
-            lambda s: ", ".join(sorted({m["algo"] for m in s["methods"].values()})),
+            algorithms,
             "QT-Opt is issue #36",
         ),
         ("demonstrations in the baseline's buffer", "yes (QT-Opt)", lambda s: "no", "needs #36's buffer pre-fill"),
         ("discount", "-", lambda s: hyper(s, "gamma"), "with 0.99 no learner grasped (`kuka_gamma099`)"),
         ("online steps", "100k", lambda s: f"{s['budget']:,}", "-"),
-        ("stages n", "10", lambda s: str(jsrl_option(first_jsrl(s), "n_stages", 10)), "-"),
-        ("moving-average window", "3", lambda s: str(jsrl_option(first_jsrl(s), "window", 3)), "-"),
-        ("guide episodes for H1", "100", lambda s: str(jsrl_option(first_jsrl(s), "n_guide_episodes", 100)), "-"),
-        (
-            "curriculum judged every (env steps)",
-            "1,000",
-            lambda s: f"{jsrl_option(first_jsrl(s), 'eval_freq', 10000):,}",
-            "5,000 in the committed grid's main arms",
-        ),
+        *curriculum_settings(("10", "3", "100", "1,000"), ("-", "-", "-", "5,000 in the committed grid's main arms")),
         ("seeds", "3", lambda s: str(len(s["seeds"])), "5: a seed outside 3 seeds' interval sent the grid on"),
     ]
     return settings_table(rows, specs)
@@ -689,7 +704,7 @@ def block_settings_warm_start(results: Results) -> str:
             lambda s: "PointMaze " + s["tasks"]["medium_10k"]["env_kwargs"]["maze"].capitalize(),
             "CPU scale",
         ),
-        ("learner", "-", lambda s: ", ".join(sorted({m["algo"] for m in s["methods"].values()})), "-"),
+        ("learner", "-", algorithms, "-"),
         (
             "warm start",
             "actor and critic from the prior",
