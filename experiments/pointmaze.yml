@@ -15,8 +15,9 @@
 # (experiments/results/pointmaze/pointmaze.yml: Medium and Large, 5 stages, window 3, 20 guide episodes).
 # The offline figures (the IQL guide alone, BC on the same data) are docs/iql.md's benchmark (benchmarks/iql_pointmaze.py).
 # Networks are [64, 64] throughout (the paper's are [256, 256]): an IQL update costs ~20 ms of CPU here.
-# Core-hours: 3 tasks x 4 methods x 5 seeds = 60 trials of 10k steps, about 6 core-hours (the committed grid's 120
-# trials took about 12), 8 with the new-rule arm; one guide per task, made once by the commands below and used by
+# Core-hours (estimated): 3 tasks x 4 methods x 5 seeds = 60 trials of 10k steps, about 6 core-hours (the committed
+# grid's 120 trials took about 12), 8 with the new-rule arm; the curriculum's 50 evaluations of 10 episodes (up to
+# 800 steps each, no updates) add a few core-minutes per JSRL trial. One guide per task, made once by the commands below and used by
 # every seed (a guide made again on another machine is not the same guide: run the whole grid behind one).
 # Datasets and guides first, from the repository root (nothing is downloaded):
 #   export MINARI_DATASETS_PATH=runs/minari
