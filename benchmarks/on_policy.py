@@ -36,7 +36,7 @@ ALGOS: dict[str, tuple[type[BaseAlgorithm], dict[str, Any]]] = {
 }
 VARIANTS = ("", " + JSRL", " + JSRL-Random")
 # Fewer, bigger stages than the default 10: with the hidden roll-in a stage of horizon h costs h guide steps per episode.
-JSRL_KWARGS: dict[str, Any] = {"n_stages": 4, "eval_freq": 500, "n_horizon_episodes": 20}
+JSRL_KWARGS: dict[str, Any] = {"n_stages": 4, "eval_freq": 500, "n_guide_episodes": 20}
 
 
 class SuccessCurve(BaseCallback):
@@ -126,7 +126,7 @@ def overhead_run(vec_env: str, h: int | None, steps: int) -> tuple[float, float]
     if h is not None:
         eval_env = Monitor(gym.make("sb3_jsrl/CombinationLock-v0", **lock))
         guide = CombinationLockGuide.from_env(eval_env, epsilon=GUIDE_EPSILON)
-        callback = JSRLCallback(guide, eval_env=eval_env, horizons=[h], eval_freq=10**9, n_horizon_episodes=1)
+        callback = JSRLCallback(guide, eval_env=eval_env, horizons=[h], eval_freq=10**9, n_guide_episodes=1)
     start = clock()
     model.learn(steps, callback=callback)
     seconds = clock() - start

@@ -54,7 +54,7 @@ def build_run(
     guide = algo("MlpPolicy", make_env(None), seed=1) if network_guide else RandomGuide(env.action_space, seed=1)
     # One guide episode at set-up (its return seeds the stage rule): the set-up is not what is measured here.
     callback = JSRLCallback(
-        guide, eval_env=make_env(None), horizons=[horizon], eval_freq=10 * steps, n_horizon_episodes=1, verbose=0
+        guide, eval_env=make_env(None), horizons=[horizon], eval_freq=10 * steps, n_guide_episodes=1, verbose=0
     )
     return model, callback
 

@@ -37,10 +37,10 @@ def main() -> None:
     os.environ["MINARI_DATASETS_PATH"] = args.data_dir or tempfile.mkdtemp(prefix="sb3_jsrl_pointmaze_")
     if args.smoke:
         n_transitions, n_epochs, steps, net_arch, learning_starts = 500, 2, 600, [16], 400
-        eval_freq, n_eval_episodes, n_horizon_episodes = 200, 1, 2
+        eval_freq, n_eval_episodes, n_guide_episodes = 200, 1, 2
     else:
         n_transitions, n_epochs, steps, net_arch, learning_starts = 10_000, 50, args.steps, [256, 256], 1000
-        eval_freq, n_eval_episodes, n_horizon_episodes = 2000, 10, 20
+        eval_freq, n_eval_episodes, n_guide_episodes = 2000, 10, 20
 
     # The recipe of docs/zoo.md: 10k transitions of the expert with action noise 0.3, BC for 50 epochs.
     generate_pointmaze_dataset(DATASET_ID, "umaze", n_transitions=n_transitions, noise=0.3, seed=args.seed, progress_bar=False)
@@ -66,7 +66,7 @@ def main() -> None:
         n_stages=5,
         eval_freq=eval_freq,
         n_eval_episodes=n_eval_episodes,
-        n_horizon_episodes=n_horizon_episodes,
+        n_guide_episodes=n_guide_episodes,
     )
     model.learn(steps, callback=callback)
 

@@ -93,7 +93,7 @@ def train_and_evaluate(method: str, seed: int, steps: int, lock: dict[str, int],
     else:
         guide = CombinationLockGuide.from_env(eval_env, epsilon=GUIDE_EPSILON, seed=seed)
         callback = JSRLCallback(
-            guide, eval_env=eval_env, strategy=strategy, eval_freq=500, n_horizon_episodes=20, verbose=verbose
+            guide, eval_env=eval_env, strategy=strategy, eval_freq=500, n_guide_episodes=20, verbose=verbose
         )
     model.learn(steps, callback=callback)
     success, _ = evaluate_policy(model, eval_env, n_eval_episodes=20)

@@ -70,11 +70,11 @@ def main() -> None:
         n_stages=5,
         eval_freq=eval_freq,
         n_eval_episodes=n_episodes,
-        n_horizon_episodes=2 * n_episodes,
+        n_guide_episodes=2 * n_episodes,
     )
     learner.learn(steps, callback=callback)
     print(f"IQL + JSRL alone: {evaluation_summary(*evaluate_with_success(learner, eval_env, n_episodes))}")
-    plot_curriculum(callback.curriculum, str(out / "curriculum.png"), title="IQL + JSRL, PointMaze UMaze")
+    plot_curriculum(learner.jsrl_state["curriculum"], str(out / "curriculum.png"), title="IQL + JSRL, PointMaze UMaze")
     print(f"Curriculum plot: {out / 'curriculum.png'}")
 
 

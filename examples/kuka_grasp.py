@@ -30,7 +30,7 @@ def main() -> None:
     parser.add_argument("--smoke", action="store_true", help="a tiny budget, to check the script runs (seconds)")
     args = parser.parse_args()
     steps, buffer_size, learning_starts = (100, 500, 50) if args.smoke else (args.steps, 20_000, 200)
-    eval_freq, n_eval_episodes, n_horizon_episodes = (40, 1, 2) if args.smoke else (1000, 10, 20)
+    eval_freq, n_eval_episodes, n_guide_episodes = (40, 1, 2) if args.smoke else (1000, 10, 20)
 
     env = make_vec_env(ENV_ID, env_kwargs=ENV_KWARGS, seed=args.seed)
     eval_env = Monitor(gym.make(ENV_ID, **ENV_KWARGS))
@@ -50,7 +50,7 @@ def main() -> None:
         n_stages=5,
         eval_freq=eval_freq,
         n_eval_episodes=n_eval_episodes,
-        n_horizon_episodes=n_horizon_episodes,
+        n_guide_episodes=n_guide_episodes,
     )
     model.learn(steps, callback=callback)
 

@@ -41,7 +41,7 @@ def main() -> None:
     eval_env = Monitor(gym.make("sb3_jsrl/CombinationLock-v0", **LOCK))
     guide = CombinationLockGuide.from_env(eval_env, epsilon=0.1, seed=args.seed)
     model = PPO("MlpPolicy", env, policy_kwargs={"net_arch": [16]}, seed=args.seed, **PPO_KWARGS)
-    callback = JSRLCallback(guide, eval_env=eval_env, n_stages=3, eval_freq=eval_freq, n_horizon_episodes=20)
+    callback = JSRLCallback(guide, eval_env=eval_env, n_stages=3, eval_freq=eval_freq, n_guide_episodes=20)
     model.learn(steps, callback=callback)  # roll_in="hidden" is the on-policy default
 
     guide_steps = model.jsrl_state["guide_steps"]  # type: ignore[attr-defined]
@@ -53,7 +53,7 @@ def main() -> None:
     print(f"PPO + JSRL alone: opens the lock in {success:.0%} of 20 episodes")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    plot_curriculum(callback.curriculum, str(out / "curriculum.png"), title="PPO + JSRL, 6-step lock")
+    plot_curriculum(model.jsrl_state["curriculum"], str(out / "curriculum.png"), title="PPO + JSRL, 6-step lock")
     print(f"Curriculum plot: {out / 'curriculum.png'}")
 
 

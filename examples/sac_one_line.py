@@ -48,7 +48,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--smoke", action="store_true", help="a tiny budget, to check the script runs (seconds)")
     args = parser.parse_args()
-    steps, eval_freq, n_eval_episodes, n_horizon_episodes = (600, 200, 1, 2) if args.smoke else (args.steps, 1000, 5, 10)
+    steps, eval_freq, n_eval_episodes, n_guide_episodes = (600, 200, 1, 2) if args.smoke else (args.steps, 1000, 5, 10)
     kwargs = {**SAC_KWARGS, "learning_starts": 400} if args.smoke else SAC_KWARGS
 
     eval_env = Monitor(gym.make("MountainCarContinuous-v0"))
@@ -59,7 +59,7 @@ def main() -> None:
         n_stages=5,
         eval_freq=eval_freq,
         n_eval_episodes=n_eval_episodes,
-        n_horizon_episodes=n_horizon_episodes,
+        n_guide_episodes=n_guide_episodes,
     )
     guide_steps = GuideSteps()
     model.learn(steps, callback=[jsrl, guide_steps])  # the one added line: callback=JSRLCallback(...)

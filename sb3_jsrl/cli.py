@@ -9,10 +9,9 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 
-from sb3_jsrl.common.curriculum import Curriculum
 from sb3_jsrl.common.evaluation import evaluation_line
+from sb3_jsrl.common.jsrl_state import check_jsrl_state, passed_stages, saved_schedule
 from sb3_jsrl.iql.cli import add_iql_subcommand
 from sb3_jsrl.sweep.cli import add_sweep_subcommand
 
@@ -184,8 +183,8 @@ def read_jsrl_state(path: str) -> tuple[dict[str, Any], int | None]:
     JSON in the zip's ``data`` member, so nothing is unpickled and no code from the file runs.
 
     :param path: the model ``.zip``
-    :return: the ``jsrl_state`` and the model's ``num_timesteps`` (``None`` if absent)
-    :raise ValueError: when the file is no SB3 model or holds no JSRL state
+    :return: the ``jsrl_state`` (checked, in the current form) and the model's ``num_timesteps`` (``None`` if absent)
+    :raise ValueError: when the file is no SB3 model or holds no JSRL state, or one edited into nonsense
     """
     import zipfile
 
@@ -198,36 +197,36 @@ def read_jsrl_state(path: str) -> tuple[dict[str, Any], int | None]:
     if not isinstance(state, dict) or not isinstance(state.get("curriculum"), dict):
         raise ValueError(f"{path} holds no jsrl_state: it was not trained with JSRLCallback (or saved before learn ended)")
     timesteps = data.get("num_timesteps")
+    try:
+        state = check_jsrl_state(state)
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from error
     return state, timesteps if isinstance(timesteps, int) else None
 
 
 def _run_inspect(args: argparse.Namespace) -> None:
     state, timesteps = read_jsrl_state(args.model)
-    curriculum = Curriculum.from_dict(state["curriculum"])
+    curriculum = state["curriculum"]
+    horizons, stage, evaluations = curriculum["horizons"], curriculum["stage"], curriculum.get("evaluations", [])
     at = "" if timesteps is None else f", saved at {timesteps} steps"
     print(f"{args.model}: JSRL strategy {state.get('strategy')}{at}")
-    best = "none yet" if np.isinf(curriculum.best_moving_average) else f"{curriculum.best_moving_average:.4g}"
-    print(
-        f"stage horizons {curriculum.horizons}; now stage {curriculum.stage} (h = {curriculum.horizon}); "
-        f"best moving average {best}; a stage passes with a moving average of {curriculum.window} evaluations"
-    )
-    passed = curriculum.passed_stages()
-    listed = ", ".join(f"stage {stage} (h = {curriculum.horizons[stage]}) at {step}" for stage, step in passed)
+    print(f"stage horizons {horizons}; now stage {stage} (h = {horizons[stage]}); {saved_schedule(state).describe()}")
+    listed = ", ".join(f"stage {s} (h = {horizons[s]}) at {step}" for s, step in passed_stages(curriculum))
     print(f"passed: {listed or 'none'}")
-    print(f"{len(curriculum.evaluations)} evaluations (steps, stage, h, mean return):")
-    for evaluation in curriculum.evaluations:
+    print(f"{len(evaluations)} evaluations (steps, stage, h, mean return):")
+    for evaluation in evaluations:
         print(
-            f"  {evaluation.timestep:>8} {evaluation.stage:>3} {curriculum.horizons[evaluation.stage]:>5} "
-            f"{evaluation.mean_return:.4g}"
+            f"  {evaluation['timestep']:>8} {evaluation['stage']:>3} {horizons[evaluation['stage']]:>5} "
+            f"{evaluation['mean_return']:.4g}"
         )
     if args.plot:
         plot_curriculum(curriculum, args.plot, title=args.model)
         print(f"wrote {args.plot}")
 
 
-def plot_curriculum(curriculum: Curriculum, path: str, title: str) -> None:
+def plot_curriculum(curriculum: dict[str, Any], path: str, title: str) -> None:
     """
-    :param curriculum: a :class:`~sb3_jsrl.common.curriculum.Curriculum`
+    :param curriculum: a run's ``jsrl_state["curriculum"]``
     :param path: the PNG to write (written whole or not at all)
     :param title: the figure's title
     """
@@ -243,14 +242,15 @@ def plot_curriculum(curriculum: Curriculum, path: str, title: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    steps = [evaluation.timestep for evaluation in curriculum.evaluations]
+    evaluations = curriculum.get("evaluations", [])
+    steps = [evaluation["timestep"] for evaluation in evaluations]
     figure, horizon_axes = plt.subplots(figsize=(6, 3.5), dpi=100)
-    horizon_axes.step(steps, [curriculum.horizons[e.stage] for e in curriculum.evaluations], where="post", color="C0")
+    horizon_axes.step(steps, [curriculum["horizons"][e["stage"]] for e in evaluations], where="post", color="C0")
     horizon_axes.set(
         xlabel="num_timesteps (a hidden roll-in's guide steps not included)", ylabel="guide horizon h", title=title
     )
     return_axes = horizon_axes.twinx()
-    return_axes.plot(steps, [e.mean_return for e in curriculum.evaluations], "o", color="C1", fillstyle="none")
+    return_axes.plot(steps, [e["mean_return"] for e in evaluations], "o", color="C1", fillstyle="none")
     return_axes.set_ylabel("evaluation mean return", color="C1")
     figure.tight_layout()
     directory, name = os.path.split(os.path.abspath(path))

@@ -2,6 +2,7 @@
 any way the user's env behaves as before; the guide acts only on steps the callback stores; bad set-ups are refused."""
 
 import math
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -14,6 +15,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import SubprocVecEnv
 
 from sb3_jsrl import EnvMethodGuide, JSRLCallback, JSRLVecEnvWrapper, find_jsrl_wrapper
+from sb3_jsrl.schedules import Curriculum, MovingAverageRule
 
 ALGOS = [DQN, QRDQN, SAC, TD3]
 EPISODE = 5
@@ -35,7 +37,7 @@ def guide_for(algo) -> ConstantGuide:
 
 
 def jsrl(algo, **kwargs) -> JSRLCallback:
-    options = {"horizons": [3], "eval_freq": 10_000, "verbose": 0, **kwargs}
+    options = {"eval_freq": 10_000, "verbose": 0, **({} if "schedule" in kwargs else {"horizons": [3]}), **kwargs}
     return JSRLCallback(guide_for(algo), eval_env=CountingEnv(discrete=is_discrete(algo), episode_length=EPISODE), **options)
 
 
@@ -81,7 +83,7 @@ def test_after_learn_ends_with_an_exception_the_buffer_holds_only_executed_actio
     model.learn(40, callback=callback, reset_num_timesteps=False)
     stored, executed = stored_and_executed(model)
     np.testing.assert_allclose(stored, executed, atol=1e-5)
-    assert callback._guide_steps > 0 and find_jsrl_wrapper(model.get_env()) is None
+    assert model.jsrl_state["guide_steps"] > 0 and find_jsrl_wrapper(model.get_env()) is None
 
 
 class GuideStepsPerEpisode(BaseCallback):
@@ -137,7 +139,7 @@ def test_an_eval_env_with_other_spaces_is_refused_at_set_up():
 
 def test_an_env_id_is_accepted_as_eval_env():
     model = SAC("MlpPolicy", "Pendulum-v1", learning_starts=10, buffer_size=100, policy_kwargs={"net_arch": [8]})
-    callback = JSRLCallback(lambda obs: np.zeros((len(obs), 1), np.float32), eval_env="Pendulum-v1", n_horizon_episodes=1)
+    callback = JSRLCallback(lambda obs: np.zeros((len(obs), 1), np.float32), eval_env="Pendulum-v1", n_guide_episodes=1)
     model.learn(20, callback=callback)
     assert callback.curriculum.horizons[0] == 180  # H1: the guide's episodes on the eval env last 200 steps
 
@@ -162,11 +164,11 @@ def test_an_env_method_guide_whose_method_the_sub_envs_lack_is_refused_when_the_
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        ({"threshold": math.nan}, "threshold must be a finite number"),
-        ({"threshold": "high"}, "threshold must be a finite number"),
+        ({"threshold": math.nan}, "threshold must be a finite return"),
+        ({"threshold": "high"}, "threshold must be a finite return"),
         ({"horizons": [np.int64(3), True]}, "horizons must be non-negative whole numbers"),
         ({"horizons": "30"}, "horizons must be a sequence"),
-        ({"max_horizon": 2.5}, "max_horizon must be a non-negative whole number"),
+        ({"max_horizon": 2.5}, "max_horizon must be a positive whole number of steps"),
     ],
 )
 def test_bad_options_are_refused_naming_what_was_expected(kwargs, message):
@@ -198,18 +200,35 @@ def test_the_default_output_shows_the_plan_the_numbers_that_decide_each_stage_an
     model.learn(80, callback=callback)
     lines = capsys.readouterr().out.splitlines()
     jsrl_lines = [line for line in lines if line.startswith("JSRL")]
-    assert jsrl_lines[0].startswith("JSRL: the guide alone returns 0 in 5.0 steps; stage horizons [3, 0]; a stage passes")
-    assert jsrl_lines[0].endswith("; the last stage (h = 0) from step 40 at the earliest")
-    assert "1 of 2 evaluations for the moving average" in jsrl_lines[1]
-    assert "moving average 0 vs target 0 (best 0) -> stage 1 (h = 0)" in jsrl_lines[2]
+    assert jsrl_lines[0].startswith(
+        "JSRL: the guide alone returns 0 (95% interval 0 to 0, 100 episodes) in 5.0 steps; stage horizons [3, 0]; "
+        "a stage passes when moving average of the last 2 evaluations"
+    )
+    assert jsrl_lines[0].endswith("; the last stage (h = 0) from step 20 at the earliest (1 evaluation of 4)")
+    assert jsrl_lines[1] == "JSRL 20 steps: stage 0 (h = 3) returns 0; not decided yet (target 0)"
+    assert jsrl_lines[2] == "JSRL 40 steps: stage 0 (h = 3) returns 0; statistic 0 vs target 0 -> stage 1 (h = 0)"
     assert jsrl_lines[-1] == "JSRL done at 80 steps: stage 1 of 1 (h = 0); passed: stage 0 at 40"
 
 
-def test_the_plan_says_when_a_learn_ends_before_its_curriculum_can_reach_the_last_stage(capsys):
-    # Three stages before h = 0, judged on a window of 3 evaluations each, every 10 steps: step 90 at the earliest.
-    make_model(DQN).learn(60, callback=jsrl(DQN, horizons=[3, 2, 1, 0], eval_freq=10, verbose=1))
+def test_the_plan_warns_when_a_learn_ends_before_its_curriculum_can_reach_the_last_stage(capsys):
+    # Three stages before h = 0, each judged on a full window of 3 of its own evaluations, every 10 steps: step 90.
+    rule = MovingAverageRule(window=3, per_stage_window=True)
+    callback = jsrl(DQN, schedule=Curriculum(horizons=[3, 2, 1, 0], rule=rule), eval_freq=10, verbose=1)
+    with pytest.warns(UserWarning, match=r"the last stage \(h = 0\) NOT reachable in this learn\(\)"):
+        make_model(DQN).learn(60, callback=callback)
     plan = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("JSRL: "))
-    assert plan.endswith("; the last stage (h = 0) from step 90 at the earliest, after this learn() ends at 60")
+    assert plan.endswith(
+        "; the last stage (h = 0) NOT reachable in this learn(): it needs 9 evaluations at the least, one every 10 "
+        "steps, so step 90, after this learn() ends at 60 (6 evaluations)"
+    )
+    # Within reach, the plan says from when, and nothing is warned about.
+    callback = jsrl(DQN, schedule=Curriculum(horizons=[3, 2, 1, 0], rule=rule), eval_freq=10, verbose=1)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        make_model(DQN).learn(100, callback=callback)
+    assert not [w for w in caught if "JSRLCallback" in str(w.message)]
+    plan = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("JSRL: "))
+    assert plan.endswith("; the last stage (h = 0) from step 90 at the earliest (9 evaluations of 10)")
 
 
 def test_an_eval_freq_beyond_the_budget_is_warned_about():

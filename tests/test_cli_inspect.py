@@ -28,11 +28,11 @@ def saved_model(tmp_path_factory):
         seed=0,
     )
     guide = CombinationLockGuide.from_env(eval_env, epsilon=0.0, seed=0)
-    callback = JSRLCallback(guide, eval_env=eval_env, eval_freq=100, n_eval_episodes=2, n_horizon_episodes=2, verbose=0)
+    callback = JSRLCallback(guide, eval_env=eval_env, eval_freq=100, n_eval_episodes=2, n_guide_episodes=2, verbose=0)
     model.learn(1200, callback=callback)
     path = tmp_path_factory.mktemp("inspect") / "model.zip"
     model.save(path)
-    return path, callback.curriculum
+    return path, model.jsrl_state["curriculum"]
 
 
 def test_inspect_prints_stages_when_passed_and_evaluations(saved_model, capsys):
@@ -40,13 +40,15 @@ def test_inspect_prints_stages_when_passed_and_evaluations(saved_model, capsys):
     assert main(["inspect", str(path)]) == 0
     out = capsys.readouterr().out
     assert f"{path}: JSRL strategy curriculum, saved at 1200 steps" in out
-    assert f"stage horizons {curriculum.horizons}; now stage {curriculum.stage} (h = {curriculum.horizon})" in out
-    assert curriculum.passed_stages(), "the fixture's curriculum should pass a stage"
-    for stage, step in curriculum.passed_stages():
-        assert f"stage {stage} (h = {curriculum.horizons[stage]}) at {step}" in out
-    assert f"{len(curriculum.evaluations)} evaluations" in out
-    first = curriculum.evaluations[0]
-    assert f"{first.timestep:>8} {first.stage:>3} {curriculum.horizons[first.stage]:>5} {first.mean_return:.4g}" in out
+    horizons, stage, evaluations = curriculum["horizons"], curriculum["stage"], curriculum["evaluations"]
+    assert f"stage horizons {horizons}; now stage {stage} (h = {horizons[stage]})" in out
+    passed = [e for e in evaluations if e["passed"]]
+    assert passed, "the fixture's curriculum should pass a stage"
+    for evaluation in passed:
+        assert f"stage {evaluation['stage']} (h = {horizons[evaluation['stage']]}) at {evaluation['timestep']}" in out
+    assert f"{len(evaluations)} evaluations" in out
+    first = evaluations[0]
+    assert f"{first['timestep']:>8} {first['stage']:>3} {horizons[first['stage']]:>5} {first['mean_return']:.4g}" in out
 
 
 def test_inspect_never_unpickles(saved_model, tmp_path, capsys):
@@ -60,7 +62,7 @@ def test_inspect_never_unpickles(saved_model, tmp_path, capsys):
     with zipfile.ZipFile(crafted, "w") as archive:
         archive.writestr("data", json.dumps(data))
     assert main(["inspect", str(crafted)]) == 0
-    assert f"now stage {curriculum.stage}" in capsys.readouterr().out
+    assert f"now stage {curriculum['stage']}" in capsys.readouterr().out
 
 
 def test_inspect_plot_writes_a_png(saved_model, tmp_path, capsys):

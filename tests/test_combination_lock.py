@@ -74,7 +74,7 @@ def test_dqn_with_jsrl_opens_a_lock_that_needs_a_curriculum():
         policy_kwargs={"net_arch": [64]},
         seed=0,
     )
-    callback = JSRLCallback(guide, eval_env=eval_env, n_stages=5, eval_freq=500, n_eval_episodes=10, n_horizon_episodes=20)
+    callback = JSRLCallback(guide, eval_env=eval_env, n_stages=5, eval_freq=500, n_eval_episodes=10, n_guide_episodes=20)
     model.learn(12_000, callback=callback)
     assert callback.curriculum.horizons == [8, 6, 4, 2, 0]
     assert callback.curriculum.finished

@@ -4,6 +4,9 @@ import math
 import pytest
 
 from sb3_jsrl import Curriculum, stage_horizons
+from sb3_jsrl.schedules import GuideMeasurement, MovingAverageRule, SequentialTestRule
+
+NO_GUIDE = GuideMeasurement.nothing()
 
 
 def test_stage_horizons_follow_the_paper_and_end_at_zero():
@@ -18,63 +21,51 @@ def test_stage_horizons_refuse_empty_curricula(max_horizon, n_stages):
         stage_horizons(max_horizon, n_stages)
 
 
-def test_a_stage_is_judged_only_on_a_full_window_of_its_own_evaluations():
-    curriculum = Curriculum([4, 2, 0], window=2, tolerance=0.0)
-    assert not curriculum.record(1, 1.0)  # one evaluation: not judged yet
-    assert curriculum.record(2, 1.0)  # moving average 1.0 = best
-    assert curriculum.stage == 1 and math.isnan(curriculum.moving_average)
-    # The learner is worse at the harder stage: it waits until it matches the best again.
-    assert not curriculum.record(3, 0.2)
-    assert not curriculum.record(4, 0.4)
-    assert not curriculum.record(5, 1.0)  # window (0.4, 1.0) -> 0.7 < 1.0
-    assert curriculum.record(6, 1.0)
-    assert curriculum.horizon == 0 and curriculum.finished
-    assert not curriculum.record(7, 5.0) and curriculum.stage == 2
+def test_stages_that_round_to_the_same_horizon_are_merged_and_the_plan_says_so():
+    # H1 = 9.4 is measured as 9: ten stages round to [8, 7, 6, 5, 4, 4, 3, 2, 1, 0].
+    assert stage_horizons(9, 10) == [8, 7, 6, 5, 4, 4, 3, 2, 1, 0]
+    curriculum = Curriculum(n_stages=10)
+    curriculum.start(GuideMeasurement.of_episodes([1.0] * 5, [9, 9, 10, 9, 10]), None)
+    assert curriculum.horizons == [8, 7, 6, 5, 4, 3, 2, 1, 0]
+    assert "10 stages of H1 = 9 round to 9 distinct horizons: the stages at h = 4 are merged" in curriculum.describe()
+    # Distinct horizons are left alone, and horizons given by the user are used as given, with a warning.
+    distinct = Curriculum(max_horizon=100)
+    distinct.start(NO_GUIDE, None)
+    assert distinct.horizons == stage_horizons(100, 10) and "merged" not in distinct.describe()
+    with pytest.warns(UserWarning, match=r"horizons \[4, 4, 0\] repeat an h"):
+        assert Curriculum(horizons=[4, 4, 0]).horizons == [4, 4, 0]
 
 
-def test_evaluations_to_finish_is_a_full_window_for_every_stage_before_the_last():
-    always = Curriculum(stage_horizons(10, 10), window=3, threshold=0.0)  # every full window passes
-    assert always.evaluations_to_finish == 27
-    for n in range(1, 28):
-        always.record(n, 1.0)
-        assert always.finished == (n == 27) and always.evaluations_to_finish == 27 - n
-    curriculum = Curriculum([4, 2, 0], window=2, threshold=1.0)
-    curriculum.record(1, 0.0)
-    curriculum.record(2, 0.0)  # a full window, not mastered: the next evaluation may pass it
-    assert curriculum.stage == 0 and curriculum.evaluations_to_finish == 3
-    curriculum.record(3, 1.0)
-    curriculum.record(4, 1.0)
-    assert curriculum.stage == 1 and curriculum.evaluations_to_finish == 2
+def test_the_rule_decides_when_the_stage_passes_and_the_last_stage_is_only_recorded():
+    curriculum = Curriculum([4, 2, 0], rule=MovingAverageRule(window=2, tolerance=0.0, per_stage_window=True))
+    curriculum.start(GuideMeasurement.of_episodes([1.0, 1.0], [4, 4]), None)
+    assert curriculum.episode_horizons(3, None).tolist() == [4, 4, 4]  # type: ignore[arg-type]
+    assert not curriculum.judge([1.0]).passed  # one evaluation: no full window yet
+    assert curriculum.judge([1.0]).passed and curriculum.stage == 1 and curriculum.eval_horizon() == 2
+    assert not curriculum.judge([0.2]).passed and not curriculum.judge([1.0]).passed  # (0.2 + 1) / 2 < 1
+    assert curriculum.judge([1.0]).passed and curriculum.finished and curriculum.eval_horizon() == 0
+    verdict = curriculum.judge([5.0])
+    assert not verdict.passed and curriculum.stage == 2
 
 
-def test_tolerance_is_relative_and_sign_safe_for_negative_returns():
-    curriculum = Curriculum([2, 1, 0], window=1, tolerance=0.1)
-    assert curriculum.record(1, -100.0)  # best -100
-    assert not curriculum.record(2, -111.0)  # below -100 - 10
-    assert curriculum.record(3, -109.0)
-    assert curriculum.best_moving_average == -100.0
+def test_the_default_rule_is_the_sequential_test_and_the_budget_counts_its_evaluations():
+    curriculum = Curriculum([4, 2, 0])
+    assert isinstance(curriculum.rule, SequentialTestRule)
+    curriculum.start(NO_GUIDE, None)
+    per_stage = curriculum.rule.fewest_evaluations(10)
+    assert curriculum.fewest_evaluations(10) == 2 * per_stage
 
 
-def test_threshold_replaces_the_relative_rule():
-    curriculum = Curriculum([2, 0], window=1, threshold=0.8)
-    assert not curriculum.record(1, 0.5)  # the best so far, but under the threshold
-    assert curriculum.record(2, 0.9)
-
-
-def test_record_without_advancing_only_records():
-    curriculum = Curriculum([2, 0], window=1)
-    assert not curriculum.record(1, 1.0, advance=False)
-    assert curriculum.stage == 0 and len(curriculum.evaluations) == 1
-
-
-def test_state_round_trips_through_json():
-    curriculum = Curriculum([3, 1, 0], window=2, tolerance=0.05, threshold=None)
-    fresh = Curriculum.from_dict(json.loads(json.dumps(curriculum.to_dict())))
-    assert fresh == curriculum and fresh.best_moving_average == -math.inf
-    for t, value in enumerate([0.5, 0.5, 0.1]):
-        curriculum.record(t, value)
-    restored = Curriculum.from_dict(json.loads(json.dumps(curriculum.to_dict())))
-    assert restored == curriculum and restored.stage == 1
+def test_state_round_trips_through_json_and_resumes_with_its_rule():
+    curriculum = Curriculum([3, 1, 0], rule=MovingAverageRule(window=1))
+    curriculum.start(GuideMeasurement.of_episodes([0.5, 0.5], [3, 3]), None)
+    assert curriculum.judge([0.5]).passed
+    state = json.loads(json.dumps(curriculum.state_dict()))
+    restored = Curriculum([9, 0])  # another rule and horizons: the saved ones win
+    restored.load_state_dict(state)
+    assert restored.horizons == [3, 1, 0] and restored.stage == 1
+    assert isinstance(restored.rule, MovingAverageRule) and restored.rule.best == 0.5
+    assert restored.state_dict() == state
 
 
 @pytest.mark.parametrize(
@@ -83,8 +74,10 @@ def test_state_round_trips_through_json():
         ({"horizons": []}, "at least one stage"),
         ({"horizons": [2, -1]}, "non-negative"),
         ({"horizons": [2.5]}, "non-negative whole"),
-        ({"horizons": [1], "window": 0}, "window"),
-        ({"horizons": [1], "tolerance": 1.5}, "tolerance"),
+        ({"horizons": [2**63]}, "at most 2\\*\\*62"),
+        ({"max_horizon": 0}, "max_horizon must be a positive whole number of steps"),
+        ({"n_stages": 1.5}, "n_stages must be a positive whole number of stages"),
+        ({"horizons": [1], "max_horizon": 3}, "not both"),
     ],
 )
 def test_bad_curricula_are_refused(kwargs, message):
@@ -92,6 +85,27 @@ def test_bad_curricula_are_refused(kwargs, message):
         Curriculum(**kwargs)
 
 
-def test_non_finite_returns_are_refused():
-    with pytest.raises(ValueError, match="finite"):
-        Curriculum([1, 0]).record(1, math.nan)
+def test_a_rule_that_is_no_stage_rule_is_refused():
+    with pytest.raises(TypeError, match="rule must be a StageRule"):
+        Curriculum([1, 0], rule=lambda returns: True)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"stage": 1.5}, "saved stage must be a non-negative whole number"),
+        ({"stage": 3}, "outside the saved horizons"),
+        ({"horizons": [2**62 + 1, 0, 0]}, "at most 2\\*\\*62"),
+        ({"name": "random"}, "not 'curriculum'"),
+    ],
+)
+def test_a_tampered_state_is_refused(change, message):
+    curriculum = Curriculum([2, 1, 0], rule=MovingAverageRule())
+    curriculum.start(NO_GUIDE, None)
+    with pytest.raises(ValueError, match=message):
+        Curriculum([2, 1, 0]).load_state_dict({**curriculum.state_dict(), **change})
+    state = curriculum.state_dict()
+    del state["rule"]
+    with pytest.raises(ValueError, match="has no 'rule'"):
+        Curriculum([2, 1, 0]).load_state_dict(state)
+    assert math.isinf(curriculum.rule.best)

@@ -49,7 +49,7 @@ def test_evaluation_never_steps_or_resets_the_training_env():
     eval_env = Monitor(StepCountingEnv(episode_length=5))
     model = SAC("MlpPolicy", train_env, learning_starts=10, buffer_size=500, policy_kwargs={"net_arch": [8]})
     callback = JSRLCallback(
-        ConstantGuide(1.0), eval_env=eval_env, horizons=[3, 0], eval_freq=20, n_eval_episodes=2, n_horizon_episodes=3
+        ConstantGuide(1.0), eval_env=eval_env, horizons=[3, 0], eval_freq=20, n_eval_episodes=2, n_guide_episodes=3
     )
     model.learn(100, callback=callback)
     inner = train_env.envs[0].unwrapped
@@ -160,7 +160,7 @@ def test_a_guide_given_to_both_the_wrapper_and_the_callback_is_refused():
 def test_the_guides_horizon_is_measured_on_the_eval_env():
     model = dqn(make_vec_env("sb3_jsrl/CombinationLock-v0", env_kwargs=LOCK))
     eval_env = lock_env()
-    callback = JSRLCallback(CombinationLockGuide.from_env(eval_env), eval_env=eval_env, n_stages=3, n_horizon_episodes=5)
+    callback = JSRLCallback(CombinationLockGuide.from_env(eval_env), eval_env=eval_env, n_stages=3, n_guide_episodes=5)
     model.learn(10, callback=callback)
     assert model.jsrl_state["curriculum"]["horizons"] == [4, 2, 0]
 
@@ -183,11 +183,11 @@ def test_jsrl_metrics_are_logged_with_progress_bar_and_tensorboard(tmp_path):
     callback = JSRLCallback(guide, eval_env=lock_env(), horizons=[6, 0], eval_freq=100, window=1)
     model.learn(300, callback=callback, progress_bar=True)
     rows = list(csv.DictReader((tmp_path / "log" / "progress.csv").open()))
-    expected = {"jsrl/horizon", "jsrl/stage", "jsrl/guide_fraction", "jsrl/eval_mean", "jsrl/moving_average", "jsrl/target"}
+    expected = {"jsrl/horizon", "jsrl/stage", "jsrl/guide_fraction", "jsrl/eval_mean", "jsrl/statistic", "jsrl/target"}
     assert expected <= set(rows[0])
     judged = [row for row in rows if row["jsrl/eval_mean"]]
-    # The moving average logged is the one of the stage that was judged (with window=1, that evaluation's return).
-    assert judged and all(float(row["jsrl/moving_average"]) == float(row["jsrl/eval_mean"]) for row in judged)
+    # The statistic logged is the judged stage's moving average (with window=1, that evaluation's return).
+    assert judged and all(float(row["jsrl/statistic"]) == float(row["jsrl/eval_mean"]) for row in judged)
     assert list((tmp_path / "log").glob("events.out.tfevents.*"))
 
 

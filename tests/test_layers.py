@@ -12,6 +12,7 @@ PACKAGE = Path(sb3_jsrl.__file__).parent
 RANKS = {
     "common": 0,
     "envs": 1,
+    "schedules": 1,
     "data": 2,
     "bc": 3,
     "iql": 4,

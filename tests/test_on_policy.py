@@ -179,11 +179,13 @@ def test_hidden_roll_in_batches_the_guide_over_sub_envs_that_start_together():
     guide = ConstantGuide(GUIDE_ACTION)
     roll_in = HiddenRollIn(venv, GuideAdapter(guide, venv))
     obs = venv.reset()
-    rolled, horizons, ended = roll_in.run(obs, np.array([0, 2]), np.array([2, 3]), lambda n: np.zeros(n, dtype=np.int64))
+    rolled, horizons, ended, steps = roll_in.run(
+        obs, np.array([0, 2]), np.array([2, 3]), lambda n: np.zeros(n, dtype=np.int64)
+    )
     np.testing.assert_array_equal(rolled[:, 0], [2, 0, 3])  # sub-env 1 is not touched
     np.testing.assert_array_equal(horizons, [2, 3])
     assert ended == [[], []] and obs[:, 0].tolist() == [0, 0, 0]  # the caller's batch is left as it was
-    assert guide.calls == 3 and roll_in.guide_steps == 5  # one guide call per step for both sub-envs
+    assert guide.calls == 3 and steps == 5  # one guide call per step for both sub-envs
 
 
 def test_recurrent_ppo_sees_only_learner_steps():
@@ -249,7 +251,7 @@ def test_the_wrapper_route_rolls_in_without_a_callback_and_with_one():
     model.learn(
         32,
         callback=CallbackList(
-            [JSRLCallback(eval_env=Monitor(CountingEnv(LENGTH)), horizons=[3], n_horizon_episodes=1), recorder]
+            [JSRLCallback(eval_env=Monitor(CountingEnv(LENGTH)), horizons=[3], n_guide_episodes=1), recorder]
         ),
     )
     check_buffer(recorder, 3)
@@ -320,7 +322,7 @@ def test_ppo_with_jsrl_opens_the_combination_lock():
     guide = CombinationLockGuide.from_env(eval_env, epsilon=0.1, seed=0)
     ppo_kwargs = {"n_steps": 64, "batch_size": 64, "n_epochs": 10, "learning_rate": 3e-3, "ent_coef": 0.01}
     model = PPO("MlpPolicy", env, policy_kwargs={"net_arch": [16]}, seed=0, **ppo_kwargs)
-    jsrl = JSRLCallback(guide, eval_env=eval_env, n_stages=3, eval_freq=500, n_horizon_episodes=20)
+    jsrl = JSRLCallback(guide, eval_env=eval_env, n_stages=3, eval_freq=500, n_guide_episodes=20)
     model.learn(12_000, callback=jsrl)  # it opened the lock at ~8k steps with this seed
     assert jsrl.curriculum.stage == 2  # h = 0: the learner alone
     success, _ = evaluate_policy(model, eval_env, n_eval_episodes=1)  # deterministic lock and learner: one is exact

@@ -1,8 +1,9 @@
 """JSRLCallback: jump-start training of any SB3 algorithm, off-policy or on-policy, with one added line."""
 
+import math
 import warnings
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Literal, get_args
 
 import gymnasium as gym
 import numpy as np
@@ -12,64 +13,92 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecEnv, sync_envs_normalization
 
 from sb3_jsrl.common import extensions
-from sb3_jsrl.common.curriculum import Curriculum, Judgement, check_fraction, check_horizon, check_horizons, check_stage_rule
+from sb3_jsrl.common.env_stack import EvaluationWrapper, TrainingWrapper, resolve_roll_in
+from sb3_jsrl.common.evaluation import check_training_returns_available, measure_guide
 from sb3_jsrl.common.guides import GuideLike
-from sb3_jsrl.common.jsrl_setup import (
-    STRATEGIES,
-    GuideMeasurement,
-    Strategy,
-    TrainingWrapper,
-    check_training_returns_available,
-    evaluation_env,
-    new_curriculum,
-    resolve_roll_in,
-    resumed_curriculum,
-)
+from sb3_jsrl.common.jsrl_state import check_jsrl_state, resume_schedule
 from sb3_jsrl.common.jsrl_vec_env import JSRLVecEnvWrapper
-from sb3_jsrl.common.reporting import CurriculumReport
+from sb3_jsrl.common.reporting import CurriculumReport, budget, json_number
 from sb3_jsrl.common.roll_in import RollIn, check_roll_in
+from sb3_jsrl.common.sb3_compat import progress_remaining, record_episodes, rollout_buffer_actions
+from sb3_jsrl.common.schedules import Curriculum, GuideMeasurement, RandomHorizons, RunClock, Schedule
+from sb3_jsrl.common.stage_rules import MovingAverageRule, StageVerdict
+from sb3_jsrl.common.step_permit import StepPermit
+from sb3_jsrl.common.validation import check_bool, check_count, check_fraction, check_horizons
+
+Strategy = Literal["curriculum", "random"]
+STRATEGIES: tuple[str, ...] = get_args(Strategy)
+
+
+def schedule_from_options(
+    strategy: str | None,
+    max_horizon: int | None,
+    n_stages: int | None,
+    horizons: Sequence[int] | None,
+    rule_options: dict[str, Any],
+) -> Schedule:
+    """
+    The callback's shorthands: ``strategy="curriculum"`` builds a :class:`Curriculum` (with the paper's
+    :class:`MovingAverageRule` when any of its options is given, else the default rule), ``"random"`` a
+    :class:`RandomHorizons`.
+
+    :param strategy: ``"curriculum"`` (default) or ``"random"``
+    :param max_horizon: H1, if given
+    :param n_stages: n, if given (default 10)
+    :param horizons: the stage horizons, if given
+    :param rule_options: the moving-average rule's options that were given (``window``, ``tolerance``, ...)
+    :return: the schedule
+    """
+    n = 10 if n_stages is None else n_stages
+    if strategy == "random":
+        if rule_options:
+            raise ValueError(f"strategy='random' judges no stage: {sorted(rule_options)} would not be used")
+        return RandomHorizons(horizons, max_horizon, n)
+    rule = MovingAverageRule(**rule_options) if rule_options else None
+    return Curriculum(horizons, max_horizon, n, rule=rule)
 
 
 class JSRLCallback(BaseCallback):
     """
     Jump-Start RL (Uchendu et al. 2023, Algorithm 1) for SB3 algorithms: the guide takes the first ``h`` steps of
-    every training episode, the learner the rest, and ``h`` shrinks along a curriculum (or is drawn at random per
-    episode).
+    training episodes, the learner the rest, and a schedule (:mod:`sb3_jsrl.schedules`) decides ``h``: by default the
+    paper's curriculum, whose ``h`` shrinks stage by stage as the combined policy passes its stage rule.
 
     With the visible roll-in (off-policy default, the paper's), per step the replay buffer is made to hold what was
     executed (the guide's action on guide steps, scaled to [-1, 1] for Box actions as SB3 stores them). With the
     hidden roll-in (on-policy learners: PPO, A2C, RecurrentPPO, MaskablePPO) the guide's steps run inside the
     sub-envs before the learner sees each episode, so its rollout buffer holds only its own steps.
 
-    Every ``eval_freq`` environment steps the combined policy (guide for
-    ``h`` steps, then the deterministic learner) is evaluated on ``eval_env`` and the curriculum
-    (:class:`~sb3_jsrl.common.curriculum.Curriculum`) decides whether the stage advances. The state lives on the
-    model as JSON-safe ``model.jsrl_state``: it survives ``save``/``load``, and a new callback resumes it when
-    training continues (``learn(..., reset_num_timesteps=False)``). The guide itself is never saved with the model.
+    Every ``eval_freq`` environment steps the combined policy (the guide for the schedule's evaluation ``h``, then the
+    learner) is evaluated on ``eval_env`` and the schedule hears the per-episode returns. ``eval_freq`` counts
+    ``num_timesteps``, the steps summed over sub-envs, where SB3's ``EvalCallback`` counts calls (``eval_freq=1000``
+    with 8 sub-envs evaluates every 8000 steps there and every 1000 here); with a hidden roll-in ``num_timesteps``
+    leaves the guide's steps out. The state lives on the model as JSON-safe ``model.jsrl_state``: it survives
+    ``save``/``load``, and a new callback resumes it when training continues (``learn(..., reset_num_timesteps=False)``).
+    The guide itself is never saved with the model.
 
     If the training env has no :class:`~sb3_jsrl.JSRLVecEnvWrapper`, the callback puts one beneath SB3's transparent
-    wrappers for the duration of ``learn`` and removes it afterwards.
+    wrappers for the duration of ``learn`` and removes it afterwards; the same for the evaluation env. The callback's
+    arguments are never changed by a run, so one callback can serve several.
 
     :param guide: the guide policy (an SB3 model or policy, an ``EnvMethodGuide``, a callable ``obs -> actions`` or a
         guide spec string); ``None`` to use the guide of the ``JSRLVecEnvWrapper`` already in the training env
-    :param eval_env: env (or gymnasium env id) for evaluating the combined policy, never the training env. Without
-        it, the curriculum judges the returns of training episodes (the training env must have a ``Monitor``) and
-        needs ``max_horizon`` or ``horizons``
-    :param strategy: ``"curriculum"`` (JSRL) or ``"random"`` (JSRL-Random: ``h`` drawn uniformly from the stage
-        horizons, per sub-env and per episode)
+    :param eval_env: env (a gymnasium env, a VecEnv or a gymnasium env id) for evaluating the combined policy, never
+        the training env. Without it, the schedule hears the returns of training episodes (the training env must have
+        a ``Monitor``), and H1 must be given (``max_horizon`` or ``horizons``)
+    :param strategy: shorthand for a schedule: ``"curriculum"`` (JSRL, :class:`~sb3_jsrl.schedules.Curriculum`) or
+        ``"random"`` (JSRL-Random, :class:`~sb3_jsrl.schedules.RandomHorizons`)
     :param max_horizon: H1, the guide's task length; ``None`` measures it as the guide's mean episode length over
-        ``n_horizon_episodes`` episodes on ``eval_env``
-    :param n_stages: number of curriculum stages n: ``h_k = H1 - k * H1 / n`` for ``k = 1 .. n``
+        ``n_guide_episodes`` episodes on ``eval_env``
+    :param n_stages: number of curriculum stages n: ``h_k = H1 - k * H1 / n`` for ``k = 1 .. n`` (default 10)
     :param horizons: the stage horizons, used exactly as given (instead of ``max_horizon`` and ``n_stages``)
-    :param eval_freq: evaluate every ``eval_freq`` environment steps (summed over sub-envs)
+    :param eval_freq: evaluate every ``eval_freq`` of ``num_timesteps`` (steps summed over sub-envs, see above)
     :param n_eval_episodes: episodes per evaluation
-    :param n_horizon_episodes: guide episodes used to measure H1 and the guide's return (paper: 100)
-    :param window: evaluations in the stage's moving average (paper: 3 for grasping, 5 for D4RL)
-    :param tolerance: a stage is mastered when its moving average is within this fraction of the best moving average
-    :param threshold: absolute moving average that masters a stage; replaces the relative rule when given
-    :param best_from_guide: start the best moving average from the guide's own mean return, so the first stage must be
-        done about as well as the guide does it; ``False`` starts it from the first stage's own first moving average,
-        which passes that stage as soon as its window is full
+    :param n_guide_episodes: guide episodes that measure H1 and the guide's returns (paper: 100)
+    :param window: shorthand for ``Curriculum(rule=MovingAverageRule(window=...))``, the paper's rule
+    :param tolerance: the same for ``MovingAverageRule``'s ``tolerance``
+    :param threshold: the same for ``MovingAverageRule``'s ``threshold``
+    :param best_from_guide: the same for ``MovingAverageRule``'s ``best_from_guide``
     :param deterministic_guide: whether SB3 guides act deterministically on their steps
     :param warm_start: copy the guide's (a ``BCGuide``) weights into the learner where the architectures match
     :param offline_dataset: a Minari dataset (id or ``MinariDataset``) mixed into every batch
@@ -77,41 +106,49 @@ class JSRLCallback(BaseCallback):
     :param roll_in: ``"visible"`` (guide steps stored in the replay buffer with the guide's actions) or ``"hidden"``
         (the guide's steps are part of the start-state distribution and never reach the learner's buffer; the only
         choice for on-policy learners); ``None``: the training env's ``JSRLVecEnvWrapper``'s, else the algorithm's default
+    :param schedule: the roll-in schedule (:mod:`sb3_jsrl.schedules`); instead of ``strategy``, ``max_horizon``,
+        ``n_stages``, ``horizons`` and the rule's options, which it does not take beside it
+    :param deterministic: whether the learner acts deterministically in evaluations (as in SB3's ``EvalCallback``)
     :param horizon: deprecated name of ``max_horizon``
+    :param n_horizon_episodes: deprecated name of ``n_guide_episodes``
     :param verbose: 0 silent; 1 (default) a summary at the start and end of ``learn`` and a line per evaluation
     """
 
     train_wrapper: JSRLVecEnvWrapper
     eval_wrapper: JSRLVecEnvWrapper | None
-    eval_vec_env: VecEnv
-    curriculum: Curriculum
     guide_measurement: GuideMeasurement | None
+    _evaluation: EvaluationWrapper | None
+    _permit: StepPermit
+    _evaluations: list[dict[str, Any]]
     _next_eval: int
     _training_returns: list[float]
-    _guide_steps: int
-    _steps: int
+    _window_start: tuple[int, int]
 
     def __init__(
         self,
         guide: GuideLike | str | None = None,
         eval_env: gym.Env | VecEnv | str | None = None,
-        strategy: Strategy = "curriculum",
+        strategy: Strategy | None = None,
         max_horizon: int | None = None,
-        n_stages: int = 10,
+        n_stages: int | None = None,
         horizons: Sequence[int] | None = None,
         eval_freq: int = 10_000,
         n_eval_episodes: int = 10,
-        n_horizon_episodes: int = 100,
-        window: int = 3,
-        tolerance: float = 0.05,
+        n_guide_episodes: int = 100,
+        window: int | None = None,
+        tolerance: float | None = None,
         threshold: float | None = None,
-        best_from_guide: bool = True,
+        best_from_guide: bool | None = None,
         deterministic_guide: bool = True,
         warm_start: bool = False,
         offline_dataset: Any = None,
         offline_fraction: float = 0.25,
         roll_in: RollIn | None = None,
+        *,
+        schedule: Schedule | None = None,
+        deterministic: bool = True,
         horizon: int | None = None,
+        n_horizon_episodes: int | None = None,
         verbose: int = 1,
     ) -> None:
         super().__init__(verbose)
@@ -120,49 +157,72 @@ class JSRLCallback(BaseCallback):
             if max_horizon is not None:
                 raise ValueError("Give max_horizon only (horizon is its deprecated name)")
             max_horizon = horizon
-        if strategy not in STRATEGIES:
+        if n_horizon_episodes is not None:
+            warnings.warn("JSRLCallback(n_horizon_episodes=...) is now n_guide_episodes=...", DeprecationWarning, stacklevel=2)
+            n_guide_episodes = n_horizon_episodes
+        if eval_env is not None and not isinstance(eval_env, (gym.Env, VecEnv, str)):
+            raise TypeError(
+                f"eval_env must be a gymnasium Env, a VecEnv or a gymnasium env id, got {type(eval_env).__name__} "
+                f"{eval_env!r}"
+            )
+        if strategy is not None and strategy not in STRATEGIES:
             raise ValueError(f"strategy must be one of {STRATEGIES}, got {strategy!r}")
-        if max_horizon is not None and horizons is not None:
-            raise ValueError("Give either max_horizon (with n_stages) or horizons, not both")
-        if max_horizon is not None and check_horizon(max_horizon, "max_horizon") < 1:
-            raise ValueError(f"max_horizon must be a positive whole number of steps, got {max_horizon!r}")
-        for name, value in (("n_stages", n_stages), ("eval_freq", eval_freq), ("n_eval_episodes", n_eval_episodes)):
-            if check_horizon(value, name) < 1:
-                raise ValueError(f"{name} must be a positive whole number, got {value!r}")
-        if check_horizon(n_horizon_episodes, "n_horizon_episodes") < 1:
-            raise ValueError(f"n_horizon_episodes must be a positive whole number, got {n_horizon_episodes!r}")
-        check_stage_rule(window, tolerance, threshold)
-        if not isinstance(best_from_guide, bool):
-            raise TypeError(f"best_from_guide must be True or False, got {best_from_guide!r}")
-        check_fraction(offline_fraction, "offline_fraction")
+        rule_options = {
+            name: value
+            for name, value in (
+                ("window", window),
+                ("tolerance", tolerance),
+                ("threshold", threshold),
+                ("best_from_guide", best_from_guide),
+            )
+            if value is not None
+        }
+        if best_from_guide is not None:
+            check_bool(best_from_guide, "best_from_guide")
+        if schedule is not None:
+            given = {"strategy": strategy, "max_horizon": max_horizon, "n_stages": n_stages, "horizons": horizons}
+            conflicting = sorted([name for name, value in given.items() if value is not None] + list(rule_options))
+            if conflicting:
+                raise ValueError(
+                    f"schedule={type(schedule).__name__}(...) is given together with {conflicting}: give these to the "
+                    f"schedule (and its rule) instead"
+                )
+            if not isinstance(schedule, Schedule):
+                raise TypeError(f"schedule must be a Schedule (sb3_jsrl.schedules), got {schedule!r}")
+        else:
+            schedule = schedule_from_options(strategy, max_horizon, n_stages, horizons, rule_options)
         self.guide = guide
         self.eval_env = eval_env
-        self.strategy = strategy
-        self.max_horizon = None if max_horizon is None else int(max_horizon)
-        self.n_stages = int(n_stages)
+        self.schedule = schedule
+        self.strategy = schedule.name
+        self.max_horizon = None if max_horizon is None else check_count(max_horizon, "max_horizon", "steps")
         self.horizons = None if horizons is None else check_horizons(horizons)
-        self.eval_freq = int(eval_freq)
-        self.n_eval_episodes = int(n_eval_episodes)
-        self.n_horizon_episodes = int(n_horizon_episodes)
-        self.window = window
-        self.tolerance = tolerance
-        self.threshold = threshold
-        self.best_from_guide = best_from_guide
+        self.eval_freq = check_count(eval_freq, "eval_freq", "environment steps")
+        self.n_eval_episodes = check_count(n_eval_episodes, "n_eval_episodes", "episodes")
+        self.n_guide_episodes = check_count(n_guide_episodes, "n_guide_episodes", "episodes")
+        self.deterministic = check_bool(deterministic, "deterministic")
         self.deterministic_guide = deterministic_guide
         self.warm_start = warm_start
         self.offline_dataset = offline_dataset
-        self.offline_fraction = offline_fraction
+        self.offline_fraction = check_fraction(offline_fraction, "offline_fraction")
         self.roll_in: RollIn | None = None if roll_in is None else check_roll_in(roll_in)
 
-    # --- Algorithm 1: per step, store the executed action; every eval_freq steps, evaluate and judge the stage ----
+    @property
+    def curriculum(self) -> Schedule:
+        """The schedule (the name from before schedules were plug-ins)."""
+        return self.schedule
+
+    # --- Algorithm 1: per step, store the executed action; every eval_freq steps, evaluate and judge ---------------
 
     def _on_step(self) -> bool:
-        if self.roll_in == "hidden":
-            self._report_roll_in_episodes()
+        if self._visible:
+            # The first step checks that the rollout loop exposes the buffer's actions, before the guide ever acts.
+            if self.train_wrapper.guide_acted or self._first_step:
+                self._store_executed_actions()
         else:
-            self._store_executed_actions()
-        self._step_permit = True
-        if self.eval_wrapper is None:
+            self._report_roll_in_episodes()
+        self._permit.grant_step()
+        if self._evaluation is None:
             self._training_returns += [info["episode"]["r"] for info in self.locals["infos"] if "episode" in info]
         if self.num_timesteps >= self._next_eval:
             while self._next_eval <= self.num_timesteps:
@@ -172,125 +232,134 @@ class JSRLCallback(BaseCallback):
 
     def _store_executed_actions(self) -> None:
         """Make the transition SB3 is about to store hold the guide's action on the guide's steps."""
-        buffer_actions = self.locals.get("buffer_actions")
-        if buffer_actions is None:
-            raise RuntimeError(
-                f"{type(self.model).__name__}.collect_rollouts does not expose `buffer_actions` to callbacks, so "
-                f"JSRLCallback cannot store the guide's actions in the replay buffer; this algorithm is not supported"
-            )
-        self._steps += len(buffer_actions)
-        if not self.train_wrapper.guide_acted:
+        buffer_actions = rollout_buffer_actions(self.locals, self.model)
+        self._first_step = False
+        wrapper = self.train_wrapper
+        if not wrapper.guide_acted:
             return
-        for i, info in enumerate(self.locals["infos"]):
-            if info.get("guide_acted"):
-                self._guide_steps += 1
-                action = info["executed_action"]
-                if self._box_actions:
-                    action = self.model.policy.scale_action(action)
-                buffer_actions[i] = action
+        guide_acting = wrapper.guide_acting
+        # The executed actions of every sub-env, in the env's units; Box actions are stored scaled to [-1, 1].
+        actions = wrapper.executed_actions
+        if self._box_actions:
+            actions = self.model.policy.scale_action(actions)
+        if wrapper.guide_acted_everywhere:
+            buffer_actions[:] = actions
+        else:
+            buffer_actions[guide_acting] = actions[guide_acting]
 
     def _report_roll_in_episodes(self) -> None:
         """Hidden roll-in: nothing to rewrite in the buffer; episodes that ended during a roll-in reach SB3's logs."""
         ended = [episode for info in self.locals["infos"] for episode in info.get("roll_in_episodes", ())]
         if ended:
-            self.model._update_info_buffer(ended, np.ones(len(ended), dtype=bool))
-            if self.eval_wrapper is None:
+            record_episodes(self.model, ended)
+            if self._evaluation is None:
                 self._training_returns += [info["episode"]["r"] for info in ended if "episode" in info]
-        self._steps += len(self.locals["infos"])
 
     def _evaluate_and_judge(self) -> None:
-        """Judge the stage (curriculum) or just record the learner alone (random), then report."""
-        horizon = self.curriculum.horizon if self.strategy == "curriculum" else 0
-        mean_return = self._evaluate(horizon)
-        if mean_return is None:
+        """Evaluate at the schedule's evaluation ``h``, let the schedule judge, then record and report."""
+        horizon = self.schedule.eval_horizon()
+        stage = self.schedule.stage
+        returns = self._evaluate(horizon)
+        if returns is None:
             return
-        judgement = self.curriculum.judge(self.num_timesteps, mean_return, advance=self.strategy == "curriculum")
-        if judgement.advanced:
-            self._apply_horizon()
+        verdict = self.schedule.judge(returns)
+        advanced = self.schedule.stage != stage
+        if advanced:
+            self.train_wrapper.schedule_changed()
+        record = self._record(stage, horizon, returns, verdict)
+        self._evaluations.append(record)
         self._save_state()
-        self._log_evaluation(horizon, mean_return, judgement)
+        self._log_evaluation(record)
+        self._report.evaluation(record, advanced)
 
-    def _evaluate(self, horizon: int) -> float | None:
-        """:return: the combined policy's mean return on ``eval_env`` (or of the training episodes since the last time)"""
-        if self.eval_wrapper is None:
-            if not self._training_returns:
-                return None
-            mean_return = float(np.mean(self._training_returns))
-            self._training_returns = []
-            return mean_return
+    def _evaluate(self, horizon: int) -> list[float] | None:
+        """:return: the combined policy's per-episode returns on ``eval_env`` (or the training episodes' since last time)"""
+        if self._evaluation is None:
+            training_returns, self._training_returns = self._training_returns, []
+            return [float(r) for r in training_returns] if training_returns else None
         if self.model.get_vec_normalize_env() is not None:
-            sync_envs_normalization(self.training_env, self.eval_vec_env)
-        self.eval_wrapper.horizon = horizon
-        mean, _ = evaluate_policy(self.model, self.eval_vec_env, n_eval_episodes=self.n_eval_episodes, deterministic=True)
-        return float(mean)  # type: ignore[arg-type]
+            sync_envs_normalization(self.training_env, self._evaluation.venv)
+        self._evaluation.wrapper.horizon = horizon
+        returns, _ = evaluate_policy(
+            self.model,
+            self._evaluation.venv,
+            n_eval_episodes=self.n_eval_episodes,
+            deterministic=self.deterministic,
+            return_episode_rewards=True,
+        )
+        return [float(r) for r in returns]  # type: ignore[union-attr]
 
-    def _apply_horizon(self) -> None:
-        """Curriculum: every new training episode uses the stage's horizon; random: each draws one of the horizons."""
-        if self.strategy == "random":
-            self.train_wrapper.random_horizons = self.curriculum.horizons
-        else:
-            self.train_wrapper.horizon = self.curriculum.horizon
+    def _record(self, stage: int, horizon: int, returns: list[float], verdict: StageVerdict) -> dict[str, Any]:
+        return {
+            "timestep": self.num_timesteps,
+            "stage": stage,
+            "horizon": horizon,
+            "mean_return": float(np.mean(returns)),
+            "target": json_number(verdict.target),
+            "statistic": json_number(verdict.statistic),
+            "passed": bool(verdict.passed),
+            "guide_steps": self.train_wrapper.guide_steps,
+        }
 
-    # --- set-up: the wrapper in the training env, the evaluation env, the curriculum, warm start, offline data -----
+    # --- set-up: the wrapper in the training env, the evaluation env, the schedule, warm start, offline data --------
 
     def _init_callback(self) -> None:
-        self.roll_in = resolve_roll_in(self.model, self.roll_in, self.warm_start, self.offline_dataset)
-        self._placement = TrainingWrapper.place(self.model, self.guide, self.deterministic_guide, self.roll_in)
+        self._roll_in = resolve_roll_in(self.model, self.roll_in, self.warm_start, self.offline_dataset)
+        self._visible = self._roll_in == "visible"
+        self._placement = TrainingWrapper.place(self.model, self.guide, self.deterministic_guide, self._roll_in)
+        self._evaluation = None
         try:
             self._set_up_run()
         except BaseException:
-            # A refused set-up leaves the user's env as it was.
-            self._placement.remove(self.model)
+            # A refused set-up leaves the user's envs as they were.
+            self._remove_wrappers()
             raise
-        self._learn_start_time = self.model.start_time
         self._box_actions = isinstance(self.model.action_space, spaces.Box)
-        self._step_permit = False
-        self.train_wrapper.record_with(self._permits_step)
+        self._first_step = True
 
     def _set_up_run(self) -> None:
         self.train_wrapper = self._placement.wrapper
-        self.guide = self.train_wrapper.guide
-        self.eval_wrapper = None
+        guide = self.train_wrapper.guide
         if self.eval_env is None:
             check_training_returns_available(self.training_env)
         else:
-            self.eval_vec_env, self.eval_wrapper = evaluation_env(self.eval_env, self.model, self.guide)
-        saved_state: dict[str, Any] | None = getattr(self.model, "jsrl_state", None)
-        resuming = saved_state is not None and self._is_resuming()
-        if saved_state is not None and resuming:
-            self.curriculum = resumed_curriculum(saved_state, self.strategy, self.horizons)
-            if saved_state.get("roll_in", "visible") != self.roll_in:
+            self._evaluation = EvaluationWrapper.place(self.eval_env, self.model, guide)
+        self.eval_wrapper = None if self._evaluation is None else self._evaluation.wrapper
+        saved = getattr(self.model, "jsrl_state", None)
+        resuming = saved is not None and self._is_resuming()
+        clock = RunClock(env_steps=lambda: self.env_steps, progress_remaining=lambda: progress_remaining(self.model))
+        if resuming:
+            state = check_jsrl_state(saved)
+            if state["roll_in"] != self._roll_in:
                 raise ValueError(
-                    f"The model was trained with roll_in={saved_state.get('roll_in', 'visible')!r}; continue with the "
-                    f"same roll-in, or start a new run (reset_num_timesteps=True)"
+                    f"The model was trained with roll_in={state['roll_in']!r}; continue with the same roll-in, or start "
+                    f"a new run (reset_num_timesteps=True)"
                 )
+            self.train_wrapper.guide_steps = state["guide_steps"]
+            resume_schedule(self.schedule, state, clock)
+            self._evaluations = list(state["curriculum"].get("evaluations", []))
+            self._measurement_record = state.get("guide_measurement")
             self.guide_measurement = None
         else:
-            self.guide_measurement = GuideMeasurement.run(self.eval_wrapper, self.n_horizon_episodes)
-            self.curriculum = new_curriculum(
-                self.guide_measurement,
-                self.max_horizon,
-                self.n_stages,
-                self.horizons,
-                self.window,
-                self.tolerance,
-                self.threshold,
-                self.best_from_guide,
-            )
-        self._guide_steps_before = int(saved_state.get("guide_steps", 0)) if saved_state is not None and resuming else 0
-        self._wrapper_guide_steps_at_start = self.train_wrapper.guide_steps
-        self._apply_horizon()
-        self._placement.start_hidden_roll_ins(self.model)
+            self.train_wrapper.guide_steps = 0
+            self.guide_measurement = measure_guide(self.eval_wrapper, self.n_guide_episodes)
+            self.schedule.start(self.guide_measurement, clock)
+            self._evaluations = []
+            self._measurement_record = self.guide_measurement.to_dict()
+        self._permit = StepPermit(self.model)
+        self.train_wrapper.record_with(self._permit)
+        self.train_wrapper.schedule = self.schedule
+        self._permit.grant_reset()
+        if not self._placement.start_hidden_roll_ins(self.model):
+            self._permit.withdraw()
         self._save_state()
         self._next_eval = (self.model.num_timesteps // self.eval_freq + 1) * self.eval_freq
-        self._guide_steps = 0
-        self._steps = 0
-        self._window_guide_steps_start = self._total_guide_steps()
+        self._window_start = (self.train_wrapper.guide_steps, self.env_steps)
         self._training_returns = []
-        self._report = CurriculumReport(self.curriculum, self.strategy, self.verbose)
+        self._report = CurriculumReport(self.schedule, self.verbose)
         # The guide's weights go into a fresh learner only; the offline data is never saved, so it is always attached.
         if self.warm_start and not resuming:
-            extensions.call("warm_start", "JSRLCallback(warm_start=True)", self.model, self.guide)
+            extensions.call("warm_start", "JSRLCallback(warm_start=True)", self.model, guide)
         if self.offline_dataset is not None:
             self._attach_offline_dataset()
 
@@ -303,7 +372,7 @@ class JSRLCallback(BaseCallback):
         )
 
     def _is_resuming(self) -> bool:
-        """Whether this ``learn`` call continues the saved curriculum: it continues the model's timesteps."""
+        """Whether this ``learn`` call continues the saved run: it continues the model's timesteps."""
         return self.model.num_timesteps > 0
 
     def _on_training_start(self) -> None:
@@ -311,39 +380,31 @@ class JSRLCallback(BaseCallback):
         if self._next_eval > total:
             warnings.warn(
                 f"JSRLCallback evaluates first at {self._next_eval} steps, after this learn() ends ({total} steps): the "
-                f"curriculum will not advance. Lower eval_freq (now {self.eval_freq})"
+                f"schedule will hear no evaluation. Lower eval_freq (now {self.eval_freq})"
             )
-        measurement = self.guide_measurement
-        # Each stage is judged on a full window of its own evaluations: a short learn() ends mid-curriculum.
-        last_stage_at = self._next_eval + (self.curriculum.evaluations_to_finish - 1) * self.eval_freq
-        self._report.start(
-            None if measurement is None else measurement.mean_return,
-            None if measurement is None else measurement.mean_length,
+        words, reachable = budget(
+            self.schedule,
+            self._next_eval,
+            self.eval_freq,
+            self.n_eval_episodes,
+            self.env_steps,
             self.model.num_timesteps,
-            last_stage_at,
             total,
         )
+        if not reachable and self._next_eval <= total:
+            warnings.warn(f"JSRLCallback: {words.removeprefix('; ')}. Raise total_timesteps or lower eval_freq")
+        self._report.start(self.guide_measurement, self.model.num_timesteps, words)
 
-    # --- only steps that this callback will store may be taken by the guide ----------------------------------------
-
-    def _permits_step(self) -> bool:
-        # start_time is set by every learn(): a later learn() without this callback gets no guide steps.
-        permitted = self._step_permit and self.model.start_time == self._learn_start_time
-        self._step_permit = False
-        return permitted
+    # --- the guide acts only on steps that this callback will store ---------------------------------------------------
 
     def _on_rollout_start(self) -> None:
-        self._step_permit = True
+        self._permit.grant_step()
 
     def _on_rollout_end(self) -> None:
-        self._step_permit = False
+        self._permit.withdraw()
         self._record_horizon()
 
-    # --- state, logging --------------------------------------------------------------------------------------------
-
-    def _total_guide_steps(self) -> int:
-        """Guide steps of the whole run, earlier ``learn`` calls of a resumed run included."""
-        return self._guide_steps_before + self.train_wrapper.guide_steps - self._wrapper_guide_steps_at_start
+    # --- state, logging -----------------------------------------------------------------------------------------------
 
     @property
     def env_steps(self) -> int:
@@ -351,44 +412,50 @@ class JSRLCallback(BaseCallback):
         Environment steps of the run so far, the guide's included: ``num_timesteps`` counts only the steps the learner
         saw, which with a hidden roll-in leaves the guide's out.
         """
-        return self.model.num_timesteps + (self._total_guide_steps() if self.roll_in == "hidden" else 0)
+        return self.model.num_timesteps + (0 if self._visible else self.train_wrapper.guide_steps)
 
     def _save_state(self) -> None:
         self.model.jsrl_state = {  # type: ignore[attr-defined]
-            "strategy": self.strategy,
-            "curriculum": self.curriculum.to_dict(),
-            "roll_in": self.roll_in,
-            "guide_steps": self._total_guide_steps(),
+            "strategy": self.schedule.name,
+            "curriculum": {
+                "stage": self.schedule.stage,
+                "horizons": list(self.schedule.horizons),
+                "evaluations": self._evaluations,
+            },
+            "schedule": self.schedule.state_dict(),
+            "roll_in": self._roll_in,
+            "guide_steps": self.train_wrapper.guide_steps,
+            "guide_measurement": self._measurement_record,
         }
 
-    def _log_evaluation(self, horizon: int, mean_return: float, judgement: Judgement) -> None:
-        self.logger.record("jsrl/eval_mean", mean_return)
-        # The judged stage's: nan while its window of evaluations is not yet full.
-        self.logger.record("jsrl/moving_average", judgement.moving_average)
-        if np.isfinite(judgement.target):
-            self.logger.record("jsrl/target", judgement.target)
-        self.logger.record("jsrl/best", self.curriculum.best_moving_average)
+    def _log_evaluation(self, record: dict[str, Any]) -> None:
+        self.logger.record("jsrl/eval_mean", record["mean_return"])
+        # The judged stage's: nan while the rule has not decided.
+        self.logger.record("jsrl/statistic", math.nan if record["statistic"] is None else record["statistic"])
+        if record["target"] is not None:
+            self.logger.record("jsrl/target", record["target"])
         self._record_horizon()
-        self._guide_steps = self._steps = 0
-        self._window_guide_steps_start = self._total_guide_steps()
-        self._report.evaluation(self.num_timesteps, horizon, mean_return, judgement)
+        self._window_start = (self.train_wrapper.guide_steps, self.env_steps)
 
     def _record_horizon(self) -> None:
         # The horizons of the episodes under way: a stage change reaches each sub-env at its next episode.
         horizons = self.train_wrapper.episode_horizons.tolist()
         self.logger.record("jsrl/horizon", sum(horizons) / len(horizons))
-        self.logger.record("jsrl/stage", self.curriculum.stage)
-        guide_steps = self._total_guide_steps()
+        self.logger.record("jsrl/stage", self.schedule.stage)
+        guide_steps, env_steps = self.train_wrapper.guide_steps, self.env_steps
         self.logger.record("jsrl/guide_steps", guide_steps)
-        self.logger.record("jsrl/env_steps", self.env_steps)
-        if self.roll_in == "hidden":
-            window_guide_steps = guide_steps - self._window_guide_steps_start
-            if self._steps + window_guide_steps > 0:
-                self.logger.record("jsrl/guide_fraction", window_guide_steps / (self._steps + window_guide_steps))
-        elif self._steps > 0:
-            self.logger.record("jsrl/guide_fraction", self._guide_steps / self._steps)
+        self.logger.record("jsrl/env_steps", env_steps)
+        window_guide_steps, window_env_steps = guide_steps - self._window_start[0], env_steps - self._window_start[1]
+        if window_env_steps > 0:
+            self.logger.record("jsrl/guide_fraction", window_guide_steps / window_env_steps)
+
+    def _remove_wrappers(self) -> None:
+        self._placement.remove(self.model)
+        if self._evaluation is not None:
+            self._evaluation.remove()
 
     def _on_training_end(self) -> None:
-        self._placement.remove(self.model)
+        self._permit.close()
+        self._remove_wrappers()
         self._save_state()
-        self._report.end(self.num_timesteps)
+        self._report.end(self.num_timesteps, self._evaluations)

@@ -1,5 +1,6 @@
 """Evaluating the combined policy: the guide for the first h steps of each episode, the learner afterwards."""
 
+import warnings
 from typing import Any
 
 import gymnasium as gym
@@ -7,10 +8,11 @@ import numpy as np
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.type_aliases import PolicyPredictor
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor, is_vecenv_wrapped
 
 from sb3_jsrl.common.guides import GuideAdapter, GuideLike
 from sb3_jsrl.common.jsrl_vec_env import JSRLVecEnvWrapper
+from sb3_jsrl.common.schedules import GuideMeasurement
 
 SUCCESS_KEYS = ("is_success", "success")
 
@@ -56,6 +58,38 @@ def evaluate_guide(
     """
     venv = _as_vec_env(env)
     return evaluate_policy(GuideAdapter(guide, venv), venv, n_eval_episodes=n_eval_episodes, **kwargs)
+
+
+def measure_guide(eval_wrapper: JSRLVecEnvWrapper | None, n_episodes: int) -> GuideMeasurement:
+    """
+    The guide alone on the evaluation env: its returns (a stage rule's first reference) and mean episode length (H1).
+
+    :param eval_wrapper: the evaluation env's JSRL wrapper (``None``: nothing to measure on)
+    :param n_episodes: guide episodes (paper: 100)
+    :return: the measurement (:meth:`GuideMeasurement.nothing` without an evaluation env)
+    """
+    if eval_wrapper is None:
+        return GuideMeasurement.nothing()
+    returns, lengths = evaluate_guide(
+        eval_wrapper.guide_adapter, eval_wrapper.venv, n_eval_episodes=n_episodes, return_episode_rewards=True
+    )
+    return GuideMeasurement.of_episodes(returns, lengths)  # type: ignore[arg-type]
+
+
+def check_training_returns_available(training_env: VecEnv) -> None:
+    """
+    :param training_env: the training env, when no eval_env is given
+    :raises ValueError: without a ``Monitor`` to report the returns of training episodes
+    """
+    if not (is_vecenv_wrapped(training_env, VecMonitor) or training_env.env_is_wrapped(Monitor)[0]):
+        raise ValueError(
+            "Without eval_env, JSRLCallback judges the training episodes' returns, which needs a Monitor around "
+            "the training env (make_vec_env adds one); pass eval_env=... or wrap the env in Monitor"
+        )
+    warnings.warn(
+        "JSRLCallback has no eval_env: the schedule judges the returns of training episodes (stochastic "
+        "learner, episodes that straddle a stage change). Pass eval_env=... for the paper's evaluation."
+    )
 
 
 def evaluate_with_success(

@@ -16,6 +16,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs
 
 from sb3_jsrl.common.guide_specs import load_guide
 from sb3_jsrl.common.numpy_forward import NumpyMlpForward, env_actions
+from sb3_jsrl.common.sb3_compat import policy_actions
 
 
 @runtime_checkable
@@ -306,4 +307,4 @@ class PolicyForward:
             policy.set_training_mode(False)
         obs_tensor, _ = policy.obs_to_tensor(observations)  # type: ignore[arg-type]
         with th.no_grad():
-            return env_actions(policy, policy._predict(obs_tensor, deterministic=True).cpu().numpy())
+            return env_actions(policy, policy_actions(policy, obs_tensor).cpu().numpy())

@@ -1,14 +1,15 @@
 """The guide-aware VecEnv wrapper: per sub-env, the guide acts for the first h steps of each episode."""
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, unwrap_vec_wrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
-from sb3_jsrl.common.curriculum import check_horizon, check_horizons
 from sb3_jsrl.common.guides import GuideAdapter, GuideLike
 from sb3_jsrl.common.roll_in import HiddenRollIn, RollIn, check_roll_in
+from sb3_jsrl.common.schedules import FixedHorizon, RandomHorizons, Schedule
+from sb3_jsrl.common.step_permit import StepPermit
 
 
 class JSRLVecEnvWrapper(VecEnvWrapper):
@@ -16,19 +17,22 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
     Jump-start rollouts (Uchendu et al. 2023): in every sub-env, the guide takes the first ``h`` steps of each
     episode (steps ``0 .. h-1``) and the actions given to ``step`` are used afterwards; ``h = 0`` is the learner alone.
 
-    Setting :attr:`horizon` (or :attr:`random_horizons`) never changes an episode under way: each sub-env picks up
-    the new horizon at its next episode start (or at once, if its episode has not taken a step yet).
+    A :class:`~sb3_jsrl.common.schedules.Schedule` decides each new episode's ``h`` (:attr:`schedule`;
+    :attr:`horizon` and :attr:`random_horizons` are shorthands for the fixed and the random one). A new schedule, or
+    a schedule's new stage (:meth:`schedule_changed`), never changes an episode under way: each sub-env picks up the
+    new horizon at its next episode start (or at once, if its episode has not taken a step yet).
     ``infos[i]["guide_acted"]`` and ``infos[i]["executed_action"]`` report, per step, who acted and what was executed,
     which :class:`~sb3_jsrl.JSRLCallback` uses to make the replay buffer hold the executed actions.
 
-    While a callback records the steps (:meth:`record_with`), the guide acts only on steps it permits, so that no
-    guide action is ever executed without being stored; an episode with an unpermitted step runs on without the guide.
+    While a callback records the steps (:meth:`record_with`), the guide acts only on steps its
+    :class:`~sb3_jsrl.common.step_permit.StepPermit` grants, so that no guide action is ever executed without being
+    stored; an episode with an unpermitted step runs on without the guide.
 
     :param venv: the vectorized environment to wrap (raw observations: the guide sees what this env returns)
     :param guide: an SB3 model or policy, an ``EnvMethodGuide``, a callable ``obs -> actions``, or a guide spec string
     :param horizon: guide horizon for every episode that starts from now on
     :param deterministic_guide: whether SB3 guides act deterministically (no exploration on guide steps)
-    :param seed: seed of the generator that draws horizons when :attr:`random_horizons` is set
+    :param seed: seed of the generator that schedules draw horizons with
     :param roll_in: ``"visible"``: the guide's steps go through ``step`` like the learner's (the paper's off-policy
         JSRL: they reach the replay buffer); ``"hidden"``: each episode's guide steps run inside the sub-env as soon
         as it starts (:class:`~sb3_jsrl.common.roll_in.HiddenRollIn`), so ``reset`` and ``step`` return the state the
@@ -49,7 +53,9 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         self.guide_adapter = GuideAdapter(guide, venv, deterministic=deterministic_guide)
         self.roll_in = check_roll_in(roll_in)
         self._hidden_roll_in = HiddenRollIn(venv, self.guide_adapter) if roll_in == "hidden" else None
-        self._visible_guide_steps = 0
+        #: Environment steps the guide has taken through this wrapper, visible and hidden: the one guide-step counter
+        #: (JSRLCallback sets it to a resumed run's count when training starts).
+        self.guide_steps = 0
         self._roll_in_episodes: list[list[dict]] = [[] for _ in range(self.num_envs)]
         self.rng = np.random.default_rng(seed)
         # Until the first reset, episodes under way are not ours to jump-start.
@@ -67,11 +73,10 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         self.guide_acting = self._learner_everywhere
         self._last_obs: VecEnvObs | None = None
         self._executed_actions: np.ndarray | None = None
-        self._random_horizons: list[int] | None = None
-        self._step_permitted: Callable[[], bool] | None = None
+        self._permit: StepPermit | None = None
         #: Set by JSRLCallback when it put this wrapper into a training env, which it takes out again after learn().
         self.inserted_by_callback = False
-        self.horizon = horizon
+        self._schedule: Schedule = FixedHorizon(horizon)
 
     @property
     def guide(self) -> GuideLike:
@@ -79,15 +84,20 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         return self.guide_adapter.guide
 
     @property
-    def guide_steps(self) -> int:
-        """Environment steps the guide has taken through this wrapper (hidden roll-in steps included)."""
-        hidden = 0 if self._hidden_roll_in is None else self._hidden_roll_in.guide_steps
-        return self._visible_guide_steps + hidden
-
-    @property
     def guide_acted(self) -> bool:
         """Whether the guide acted in any sub-env on the last step."""
         return self.guide_acting is not self._learner_everywhere
+
+    @property
+    def guide_acted_everywhere(self) -> bool:
+        """Whether the guide acted in every sub-env on the last step."""
+        return self.guide_acting is self._guide_everywhere
+
+    @property
+    def executed_actions(self) -> np.ndarray:
+        """The actions every sub-env executed on the last step (the guide's where :attr:`guide_acting`)."""
+        assert self._executed_actions is not None
+        return self._executed_actions
 
     @property
     def episode_steps(self) -> np.ndarray:
@@ -100,32 +110,46 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         self._guide_steps_left = max(0, int(self._guide_until.max(initial=0)) - self._step_count)
 
     @property
+    def schedule(self) -> Schedule:
+        """What decides the guide horizon of every episode that starts from now on."""
+        return self._schedule
+
+    @schedule.setter
+    def schedule(self, schedule: Schedule) -> None:
+        if not isinstance(schedule, Schedule):
+            raise TypeError(f"schedule must be a Schedule (sb3_jsrl.schedules), got {schedule!r}")
+        self._schedule = schedule
+        self.schedule_changed()
+
+    def schedule_changed(self) -> None:
+        """The schedule moved (a new stage): episodes that have not taken a step yet take their horizon again."""
+        self._redraw_unstarted_episodes()
+
+    @property
     def horizon(self) -> int:
-        """Guide horizon of every episode that starts from now on (ignored while :attr:`random_horizons` is set)."""
-        return self._horizon
+        """The horizon evaluation uses; setting it gives every episode that starts from now on this horizon."""
+        return self._schedule.eval_horizon()
 
     @horizon.setter
     def horizon(self, horizon: int) -> None:
-        self._horizon = check_horizon(horizon, "horizon")
-        self._redraw_unstarted_episodes()
+        self.schedule = FixedHorizon(horizon)
 
     @property
     def random_horizons(self) -> list[int] | None:
         """When set, each sub-env draws its horizon uniformly from these at every episode start (JSRL-Random)."""
-        return self._random_horizons
+        return self._schedule.horizons if isinstance(self._schedule, RandomHorizons) else None
 
     @random_horizons.setter
     def random_horizons(self, horizons: Sequence[int] | None) -> None:
-        self._random_horizons = None if horizons is None else check_horizons(horizons)
-        self._redraw_unstarted_episodes()
+        self.schedule = FixedHorizon(0) if horizons is None else RandomHorizons(horizons)
 
-    def record_with(self, step_permitted: Callable[[], bool] | None) -> None:
+    def record_with(self, permit: StepPermit | None) -> None:
         """
-        :param step_permitted: called before every step in which the guide would act; the guide acts only if it
-            returns ``True`` (a recording callback says whether it will store this step's executed actions).
-            ``None``: the guide acts whenever its horizon says so (evaluation, or the wrapper on its own)
+        :param permit: taken before every step (and reset) in which the guide would act; the guide acts only if it
+            was granted (a recording callback grants a step when it will store its executed actions). ``None``: the
+            guide acts whenever its horizon says so (evaluation, or the wrapper on its own)
         """
-        self._step_permitted = step_permitted
+        self._permit = permit
 
     def adopt_episodes(self, observations: VecEnvObs, at_start: np.ndarray) -> None:
         """
@@ -149,23 +173,23 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
             self._update_guide_window()
 
     def _next_horizons(self, n: int) -> np.ndarray:
-        if self._random_horizons is None:
-            return np.full(n, self._horizon, dtype=np.int64)
-        return self.rng.choice(np.asarray(self._random_horizons, dtype=np.int64), size=n)
+        return self._schedule.episode_horizons(n, self.rng)
 
     def _start_episodes(self, env_indices: np.ndarray) -> None:
         self._episode_first_steps[env_indices] = self._step_count
-        learner_alone = self._random_horizons is None and self._horizon == 0
-        self.episode_horizons[env_indices] = 0 if learner_alone else self._next_horizons(len(env_indices))
+        horizons = self._next_horizons(len(env_indices))
+        self.episode_horizons[env_indices] = horizons
         self.guide_adapter.reset(env_indices)
         # With no guide step left anywhere, new episodes without one leave the window closed.
-        if not (learner_alone and self._guide_steps_left == 0):
+        if self._guide_steps_left > 0 or horizons.any():
             self._update_guide_window()
 
     def reset(self) -> VecEnvObs:
         obs = self.venv.reset()
         self._start_episodes(np.arange(self.num_envs))
-        obs = self._roll_in(obs, np.arange(self.num_envs))
+        # A reset is no step of learn: only the callback's own restart may roll in (StepPermit explains why).
+        permitted = self._permit is None or self._permit.take_reset()
+        obs = self._roll_in(obs, np.arange(self.num_envs), permitted)
         self._last_obs = obs
         return obs
 
@@ -180,7 +204,7 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
 
     def _guide_where_it_acts(self, actions: np.ndarray) -> None:
         """Write the guide's actions into ``actions`` for the sub-envs whose episodes are within their horizon."""
-        if self._step_permitted is not None and not self._step_permitted():
+        if self._permit is not None and not self._permit.take_step():
             # Nobody will store what the guide would execute: the episodes under way go on without it.
             self.episode_horizons[:] = 0
             self._update_guide_window()
@@ -209,7 +233,7 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         self._step_count += 1
         if self._guide_steps_left > 0:
             self._guide_steps_left -= 1
-            self._visible_guide_steps += sum(guide_acting)
+            self.guide_steps += sum(guide_acting)
         if True in dones.tolist():
             done_indices = np.flatnonzero(dones)
             self._start_episodes(done_indices)
@@ -222,17 +246,25 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         self._last_obs = obs
         return obs, rewards, dones, infos
 
-    def _roll_in(self, obs: VecEnvObs, env_indices: np.ndarray) -> VecEnvObs:
-        """Hidden roll-in: the new episodes of these sub-envs start, for the caller, where the guide leaves them."""
+    def _roll_in(self, obs: VecEnvObs, env_indices: np.ndarray, permitted: bool | None = None) -> VecEnvObs:
+        """
+        Hidden roll-in: the new episodes of these sub-envs start, for the caller, where the guide leaves them.
+
+        :param permitted: whether the guide may act (else these episodes are the learner's alone); ``None``: as the
+            step permit says
+        """
         if self._hidden_roll_in is None or not (self.episode_horizons[env_indices] > 0).any():
             return obs
-        if self._step_permitted is not None and not self._step_permitted():
+        if permitted is None:
+            permitted = self._permit is None or self._permit.take_step()
+        if not permitted:
             self.episode_horizons[env_indices] = 0
             self._update_guide_window()
             return obs
-        obs, horizons, ended = self._hidden_roll_in.run(
+        obs, horizons, ended, steps = self._hidden_roll_in.run(
             obs, env_indices, self.episode_horizons[env_indices], self._next_horizons
         )
+        self.guide_steps += steps
         # The guide's steps are behind each episode: step_async sees episode_steps >= episode_horizons, the learner's.
         self.episode_horizons[env_indices] = horizons
         self._episode_first_steps[env_indices] = self._step_count - horizons

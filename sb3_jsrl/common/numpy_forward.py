@@ -23,6 +23,8 @@ from stable_baselines3.td3.policies import Actor as TD3Actor
 from stable_baselines3.td3.policies import TD3Policy
 from torch import nn
 
+from sb3_jsrl.common.sb3_compat import has_own_predict, parameter_versions
+
 Layer = Callable[[np.ndarray], np.ndarray]
 
 # In place: the input of an activation is always a fresh array made by the linear layer before it. A float32 zero,
@@ -73,7 +75,7 @@ def _networks_and_head(policy: Any) -> tuple[list[nn.Module], nn.Module, Layer] 
         front of them, and the head that turns those parameters into the deterministic action; ``None`` for a policy
         whose deterministic action is computed differently
     """
-    if isinstance(policy, DQNPolicy) and type(policy)._predict is DQNPolicy._predict:
+    if isinstance(policy, DQNPolicy) and not has_own_predict(policy, DQNPolicy):
         q_net = policy.q_net
         return [q_net.q_net], q_net.features_extractor, _argmax
     if isinstance(policy, SACPolicy) and type(policy.actor).forward is SACActor.forward and not policy.actor.use_sde:
@@ -82,7 +84,7 @@ def _networks_and_head(policy: Any) -> tuple[list[nn.Module], nn.Module, Layer] 
         return [policy.actor.mu], policy.actor.features_extractor, lambda x: x
     if (
         isinstance(policy, ActorCriticPolicy)
-        and type(policy)._predict is ActorCriticPolicy._predict
+        and not has_own_predict(policy, ActorCriticPolicy)
         and type(policy).get_distribution is ActorCriticPolicy.get_distribution
         and type(policy.mlp_extractor).forward_actor is MlpExtractor.forward_actor
     ):
@@ -161,14 +163,14 @@ class NumpyMlpForward:
             elif type(module) in _ACTIVATIONS:
                 layers.append(_ACTIVATIONS[type(module)])
         self._layers = layers
-        self._versions = [parameter._version for parameter in self._parameters]
+        self._versions = parameter_versions(self._parameters)
 
     def __call__(self, observations: VecEnvObs) -> np.ndarray:
         """
         :param observations: a batch of observations
         :return: the policy's deterministic actions, in the env's range for Box actions
         """
-        if [parameter._version for parameter in self._parameters] != self._versions:
+        if parameter_versions(self._parameters) != self._versions:
             self._copy_weights()
         x = np.asarray(observations, dtype=np.float32).reshape(-1, self._flat_size)
         for layer in self._layers:

@@ -12,8 +12,6 @@ from typing import Any, Literal
 
 import numpy as np
 from gymnasium import spaces
-from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs
 
@@ -75,7 +73,6 @@ class HiddenRollIn:
             )
         self.venv = venv
         self.guide = guide
-        self.guide_steps = 0
         self.check_masks = venv.has_attr("action_masks")
 
     def run(
@@ -84,7 +81,7 @@ class HiddenRollIn:
         env_indices: np.ndarray,
         horizons: np.ndarray,
         draw_horizons: Callable[[int], np.ndarray],
-    ) -> tuple[VecEnvObs, np.ndarray, list[list[dict[str, Any]]]]:
+    ) -> tuple[VecEnvObs, np.ndarray, list[list[dict[str, Any]]], int]:
         """
         :param observations: the batch of current observations, in which the listed sub-envs have just reset
         :param env_indices: the sub-envs whose episodes start now
@@ -92,20 +89,21 @@ class HiddenRollIn:
         :param draw_horizons: ``n -> n`` horizons for episodes that restart after ending during their roll-in
         :return: the observations after the roll-ins (a new batch), the horizon each listed sub-env's episode got, and
             per listed sub-env the infos of the final steps of episodes that ended during the roll-in (with the
-            ``Monitor``'s ``"episode"`` entry)
+            ``Monitor``'s ``"episode"`` entry), and the guide's steps
         """
         horizons = np.array(horizons, dtype=np.int64)
         if not (horizons > 0).any():
-            return observations, horizons, [[] for _ in env_indices]
+            return observations, horizons, [[] for _ in env_indices], 0
         observations = deepcopy(observations)
         remaining = horizons.copy()
         ended: list[list[dict[str, Any]]] = [[] for _ in env_indices]
         ended_in_a_row = np.zeros(len(env_indices), dtype=np.int64)
+        steps = 0
         self.guide.reset(env_indices)
         while True:
             rolling = np.flatnonzero(remaining > 0)
             if len(rolling) == 0:
-                return observations, horizons, ended
+                return observations, horizons, ended, steps
             # The guide acts on the whole batch (a recurrent guide's state for the other sub-envs is never used again:
             # theirs is reset at their next roll-in); only the rows of rolling sub-envs are executed.
             actions = self.guide.act(observations)
@@ -114,7 +112,7 @@ class HiddenRollIn:
             for k in rolling.tolist():
                 i = int(env_indices[k])
                 observation, _, terminated, truncated, info = self.venv.env_method("step", actions[i], indices=[i])[0]
-                self.guide_steps += 1
+                steps += 1
                 remaining[k] -= 1
                 if terminated or truncated:
                     ended[k].append(info)
@@ -146,23 +144,3 @@ class HiddenRollIn:
                     f"The guide chose action {actions[i]!r} in sub-env {i}, which the sub-env's action mask forbids "
                     f"(mask {mask.astype(int).tolist()})"
                 )
-
-
-def restart_episodes(model: BaseAlgorithm) -> None:
-    """
-    Reset the model's training env and make the next rollout start from the new episodes: for a hidden roll-in, the
-    episodes that ``learn`` started before the roll-in was armed (``_setup_learn`` resets the env before callbacks are
-    initialised) would otherwise show the learner their first steps.
-
-    :param model: the learner, inside ``learn`` (from a callback's set-up on)
-    """
-    assert model.env is not None
-    # SB3 has no public way to hand a freshly reset env's observations to the learner: set_env only discards them
-    # (the reset happens in the next _setup_learn, which has already run). This is the one place sb3-jsrl writes
-    # the learner's private rollout state.
-    model._last_obs = model.env.reset()  # type: ignore[assignment]
-    model._last_episode_starts = np.ones(model.env.num_envs, dtype=bool)
-    vec_normalize = model.get_vec_normalize_env()
-    if vec_normalize is not None and isinstance(model, OffPolicyAlgorithm):
-        # Off-policy learners store unnormalised observations next to the normalised ones.
-        model._last_original_obs = vec_normalize.get_original_obs()

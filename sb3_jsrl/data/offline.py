@@ -11,8 +11,8 @@ from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize, VecTransposeImage
 
-from sb3_jsrl.common.curriculum import check_fraction
 from sb3_jsrl.common.observations import map_observation
+from sb3_jsrl.common.validation import check_fraction
 from sb3_jsrl.data.datasets import check_spaces, load_dataset
 
 
