@@ -1,5 +1,8 @@
+import argparse
+import importlib.util
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -342,3 +345,41 @@ def test_describe_names_the_tolerance_or_the_test_and_its_error_rates():
     assert "within 5% of the best moving average" in MovingAverageRule().describe()
     assert "alpha 0.05, beta 0.01" in SequentialTestRule().describe()
     assert "\n" not in SequentialTestRule().describe() + MovingAverageRule(threshold=1.0).describe()
+
+
+# The harness's targets (benchmarks/stage_rules.py; the full table, 1000 runs a cell, is on docs/benchmarks.md)
+
+
+def load_harness():
+    spec = importlib.util.spec_from_file_location(
+        "stage_rules_harness", Path(__file__).parent.parent / "benchmarks/stage_rules.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+HARNESS = load_harness()
+SETTINGS = argparse.Namespace(runs=300, stages=10, evaluations=60, episodes=10, guide_episodes=100, drop_stage=0)
+
+
+@pytest.mark.parametrize(
+    "outcomes",
+    [HARNESS.bernoulli(0.2), HARNESS.bernoulli(0.5), HARNESS.bernoulli(0.95), HARNESS.gaussian(-100.0, 20.0, 2 / 3)],
+)
+def test_the_default_rule_meets_both_targets(outcomes):
+    # Table at 1000 runs: power 0.96-1.00, specificity 0.93-1.00 on these rows; 300 runs here (standard error < 0.015).
+    assert HARNESS.power(SequentialTestRule, outcomes, 0, SETTINGS).value >= 0.9
+    assert HARNESS.specificity(SequentialTestRule, outcomes, 1, SETTINGS).value >= 0.9
+
+
+def test_the_paper_rule_stalls_where_the_default_moves():
+    per_stage = HARNESS.RULES["MovingAverageRule(3, 0.05, per_stage_window=True) (0.1)"]
+    assert HARNESS.power(per_stage, HARNESS.bernoulli(0.5), 0, SETTINGS).value <= 0.15  # about 0.06 in DESIGN.md
+
+
+def test_wilson_interval():
+    low, high = HARNESS.wilson(0, 10)
+    assert low == pytest.approx(0.0, abs=1e-12) and high == pytest.approx(0.2775, abs=1e-4)
+    low, high = HARNESS.wilson(50, 100)
+    assert (low, high) == (pytest.approx(0.4038, abs=1e-4), pytest.approx(0.5962, abs=1e-4))

@@ -36,9 +36,12 @@ def _episode_returns(values: Sequence[float] | np.ndarray, name: str) -> np.ndar
     :return: them as a 1-d float array
     :raises ValueError: unless they are a non-empty sequence of finite numbers
     """
-    if isinstance(values, (str, bytes)) or not isinstance(values, (Sequence, np.ndarray)):
+    if isinstance(values, np.ndarray):
+        if values.dtype.kind not in "iuf":
+            raise ValueError(f"{name} must hold numbers (one return per episode), got an array of {values.dtype}")
+    elif isinstance(values, (str, bytes)) or not isinstance(values, Sequence):
         raise ValueError(f"{name} must be a sequence of per-episode returns, got {values!r}")
-    if any(isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) for v in values):
+    elif any(isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) for v in values):
         raise ValueError(f"{name} must hold numbers (one return per episode), got {list(values)!r}")
     array = np.asarray(values, dtype=np.float64).reshape(-1)
     if array.size == 0:
@@ -46,6 +49,11 @@ def _episode_returns(values: Sequence[float] | np.ndarray, name: str) -> np.ndar
     if not np.isfinite(array).all():
         raise ValueError(f"{name} must be finite numbers, got {array.tolist()}")
     return array
+
+
+def _zeros_and_ones(returns: np.ndarray) -> bool:
+    """:return: whether every return is 0 or 1 (a success rate)"""
+    return bool(((returns == 0.0) | (returns == 1.0)).all())
 
 
 def _number(state: dict[str, Any], key: str, *, optional: bool = False) -> float | None:
@@ -100,7 +108,7 @@ class StageRule(ABC):
     name: str
 
     @abstractmethod
-    def start(self, reference_returns: Sequence[float] | None) -> None:
+    def start(self, reference_returns: Sequence[float] | np.ndarray | None) -> None:
         """
         Begin a new run (a resumed run calls :meth:`load_state_dict` instead).
 
@@ -108,7 +116,7 @@ class StageRule(ABC):
         """
 
     @abstractmethod
-    def judge(self, episode_returns: Sequence[float]) -> StageVerdict:
+    def judge(self, episode_returns: Sequence[float] | np.ndarray) -> StageVerdict:
         """
         One evaluation of the current stage; on a pass the rule moves its own per-stage state to the next stage.
 
@@ -208,7 +216,7 @@ class MovingAverageRule(StageRule):
             return self.threshold
         return self.best - self.tolerance * abs(self.best)
 
-    def start(self, reference_returns: Sequence[float] | None) -> None:
+    def start(self, reference_returns: Sequence[float] | np.ndarray | None) -> None:
         """
         Begin a new run: an empty window, and ``best`` from the guide's mean return (when ``best_from_guide``).
 
@@ -221,7 +229,7 @@ class MovingAverageRule(StageRule):
             if self.best_from_guide:
                 self.best = float(reference.mean())
 
-    def judge(self, episode_returns: Sequence[float]) -> StageVerdict:
+    def judge(self, episode_returns: Sequence[float] | np.ndarray) -> StageVerdict:
         """
         Add this evaluation's mean to the window; with a full window, update ``best`` and compare.
 
@@ -231,7 +239,7 @@ class MovingAverageRule(StageRule):
         self.means = [*self.means, float(_episode_returns(episode_returns, "episode_returns").mean())][-self.window :]
         if len(self.means) < self.window:
             return StageVerdict(passed=False, statistic=math.nan, target=self._reported_target())
-        moving_average = float(np.mean(self.means))
+        moving_average = sum(self.means) / self.window
         # A window at least as good as the best passes either way, so updating first changes no decision.
         self.best = max(self.best, moving_average)
         target = self.target
@@ -310,7 +318,8 @@ class _Pool:
     def add(self, values: np.ndarray) -> None:
         """:param values: returns to pool (Chan et al.'s parallel update, exact for any batch)"""
         n, mean = values.size, float(values.mean())
-        m2 = float(((values - mean) ** 2).sum())
+        deviations = values - mean
+        m2 = float(deviations @ deviations)
         total = self.n + n
         delta = mean - self.mean
         self.m2 += m2 + delta**2 * self.n * n / total
@@ -427,7 +436,7 @@ class SequentialTestRule(StageRule):
         """The log-likelihood ratio below which the sum is held, ``ln(beta / (1 - alpha))``."""
         return math.log(self.beta / (1.0 - self.alpha))
 
-    def start(self, reference_returns: Sequence[float] | None) -> None:
+    def start(self, reference_returns: Sequence[float] | np.ndarray | None) -> None:
         """
         Begin a new run, with the guide's episodes as the reference.
 
@@ -437,7 +446,7 @@ class SequentialTestRule(StageRule):
         self.binary = True
         if reference_returns is not None:
             reference = _episode_returns(reference_returns, "reference_returns")
-            self.binary = bool(np.isin(reference, (0.0, 1.0)).all())
+            self.binary = _zeros_and_ones(reference)
             self.reference = _Pool()
             self.reference.add(reference)
         self.stage_episodes = _Pool()
@@ -474,7 +483,7 @@ class SequentialTestRule(StageRule):
             return math.sqrt(self.reference.m2 / (self.reference.n - 1))
         return abs(self.reference.mean) if self.reference.mean != 0.0 else 1.0
 
-    def judge(self, episode_returns: Sequence[float]) -> StageVerdict:
+    def judge(self, episode_returns: Sequence[float] | np.ndarray) -> StageVerdict:
         """
         Add this evaluation's episodes to the stage's test; on a pass they join the reference.
 
@@ -482,7 +491,7 @@ class SequentialTestRule(StageRule):
         :return: the test's log-likelihood ratio against the bound that passes
         """
         returns = _episode_returns(episode_returns, "episode_returns")
-        if self.binary and not np.isin(returns, (0.0, 1.0)).all():
+        if self.binary and not _zeros_and_ones(returns):
             self.binary, self.llr = False, 0.0
         self.stage_episodes.add(returns)
         if self.reference is None or (self.binary and self.reference.mean == 0.0):
