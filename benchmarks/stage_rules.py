@@ -143,7 +143,13 @@ def outcome_kinds(args: argparse.Namespace) -> list[Outcomes]:
 
 def table(args: argparse.Namespace) -> str:
     """:return: the Markdown table, one row per outcome kind, power and specificity per rule"""
-    rules = {name: RULES[name] for name in RULES if args.rule is None or args.rule in name}
+    rules = dict(RULES)
+    chosen = {key: getattr(args, key) for key in ("worse", "alpha", "beta", "worse_sd") if getattr(args, key) is not None}
+    if chosen:  # another setting of the sequential test, in place of the default's column
+        del rules["SequentialTestRule() (default)"]
+        name = "SequentialTestRule(" + ", ".join(f"{key}={value:g}" for key, value in chosen.items()) + ")"
+        rules = {name: lambda: SequentialTestRule(**chosen), **rules}
+    rules = {name: factory for name, factory in rules.items() if args.rule is None or args.rule in name}
     header = ["outcomes", "dropped pair"] + [f"{what}: {name}" for name in rules for what in ("power", "specificity")]
     lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for index, outcomes in enumerate(outcome_kinds(args)):
@@ -178,9 +184,14 @@ def noise_figures(args: argparse.Namespace) -> str:
         for _ in range(20):
             rule.judge((rng.random(n) < p).astype(float))
         bests.append(rule.best)
-    lines.append(f"an unchanged pair's best after 20 evaluations (2000 runs): mean {np.mean(bests):.3f} (truth {p})")
     lines.append(
-        f"episodes to resolve a 5% relative difference at {p} (one standard error): {p * (1 - p) / (0.05 * p) ** 2:.0f}"
+        f"an unchanged pair's best after 20 evaluations (window over all evaluations, from the first full window, 2000 runs):"
+        f" mean {np.mean(bests):.3f}, median {np.median(bests):.3f} (truth {p})"
+    )
+    episodes = p * (1 - p) / (0.05 * p) ** 2
+    lines.append(
+        f"episodes for a 5% relative difference at {p} to be one standard error: {episodes:.0f}; "
+        f"1.645 standard errors (one-sided 95%): {1.645**2 * episodes:.0f}"
     )
     return "\n".join(lines) + "\n"
 
@@ -196,6 +207,8 @@ def main() -> None:
     parser.add_argument("--drop-sd", type=float, default=2 / 3, help="Gaussian returns: the drop, in the guide's sds")
     parser.add_argument("--rates", type=float, nargs="+", default=[0.1, 0.2, 0.27, 0.5, 0.7, 0.8, 0.9, 0.95])
     parser.add_argument("--rule", help="only the rules whose name contains this")
+    for key in ("worse", "alpha", "beta", "worse-sd"):
+        parser.add_argument(f"--{key}", type=float, help=f"the sequential test's {key} instead of its default")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--output", type=Path, help="write the Markdown table (or the noise figures) here")
     parser.add_argument("--noise", action="store_true", help="print DESIGN.md's figures on the paper's rule")
