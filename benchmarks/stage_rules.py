@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from final_success import wilson_interval
 
 from sb3_jsrl.common.stage_rules import MovingAverageRule, SequentialTestRule, StageRule
 
@@ -84,16 +85,6 @@ def run_once(
     return stage, drop_stage is None or stage >= drop_stage
 
 
-def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """:return: the 95% Wilson score interval of a proportion ``successes / n``"""
-    if n == 0:
-        return math.nan, math.nan
-    phat = successes / n
-    centre = (phat + z**2 / (2 * n)) / (1 + z**2 / n)
-    half = z * math.sqrt(phat * (1 - phat) / n + z**2 / (4 * n**2)) / (1 + z**2 / n)
-    return centre - half, centre + half
-
-
 @dataclass
 class Proportion:
     """A share of runs with its 95% Wilson interval."""
@@ -107,7 +98,9 @@ class Proportion:
         return self.successes / self.n if self.n else math.nan
 
     def __str__(self) -> str:
-        low, high = wilson(self.successes, self.n)
+        if self.n == 0:
+            return "no run"
+        low, high = wilson_interval(self.successes, self.n)
         return f"{self.value:.3f} [{low:.3f}, {high:.3f}]"
 
 

@@ -2,6 +2,7 @@ import argparse
 import importlib.util
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -351,6 +352,7 @@ def test_describe_names_the_tolerance_or_the_test_and_its_error_rates():
 
 
 def load_harness():
+    sys.path.insert(0, str(Path(__file__).parent.parent / "benchmarks"))  # as when run as a script: its sibling modules
     spec = importlib.util.spec_from_file_location(
         "stage_rules_harness", Path(__file__).parent.parent / "benchmarks/stage_rules.py"
     )
@@ -376,10 +378,3 @@ def test_the_default_rule_meets_both_targets(outcomes):
 def test_the_paper_rule_stalls_where_the_default_moves():
     per_stage = HARNESS.RULES["MovingAverageRule(3, 0.05, per_stage_window=True) (0.1)"]
     assert HARNESS.power(per_stage, HARNESS.bernoulli(0.5), 0, SETTINGS).value <= 0.15  # about 0.06 in DESIGN.md
-
-
-def test_wilson_interval():
-    low, high = HARNESS.wilson(0, 10)
-    assert low == pytest.approx(0.0, abs=1e-12) and high == pytest.approx(0.2775, abs=1e-4)
-    low, high = HARNESS.wilson(50, 100)
-    assert (low, high) == (pytest.approx(0.4038, abs=1e-4), pytest.approx(0.5962, abs=1e-4))

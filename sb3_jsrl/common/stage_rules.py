@@ -286,8 +286,8 @@ class MovingAverageRule(StageRule):
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """
-        :param state: what :meth:`state_dict` returned (the parameters must match this rule's)
-        :raises ValueError: on NaN / infinite numbers, missing keys, wrong types or other parameters
+        :param state: what :meth:`state_dict` returned; its parameters replace this rule's
+        :raises ValueError: on NaN / infinite numbers, missing keys or wrong types
         """
         _check_name(state, self.name)
         saved = MovingAverageRule(
@@ -554,7 +554,7 @@ class SequentialTestRule(StageRule):
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """
-        :param state: what :meth:`state_dict` returned
+        :param state: what :meth:`state_dict` returned; its parameters replace this rule's
         :raises ValueError: on NaN / infinite numbers, missing keys or wrong types
         """
         _check_name(state, self.name)
