@@ -11,7 +11,7 @@ from stable_baselines3 import DQN, PPO, SAC
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize, VecTransposeImage
+from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize, VecTransposeImage
 
 from sb3_jsrl import CombinationLockGuide, JSRLCallback, JSRLVecEnvWrapper, find_jsrl_wrapper
 
@@ -255,3 +255,22 @@ def test_the_training_env_is_refused_as_eval_env():
         with pytest.raises(ValueError, match="eval_env is the training env"):
             model.learn(10, callback=JSRLCallback(ConstantGuide(1.0), eval_env=eval_env, horizons=[1]))
         assert find_jsrl_wrapper(model.env) is None  # a refused set-up leaves the env as it was
+
+
+def test_an_eval_env_is_judged_with_each_runs_own_guide_and_left_as_it_was_given():
+    inner = DummyVecEnv([lambda: Monitor(CountingEnv(discrete=True))])
+    eval_env = VecMonitor(inner)
+    first, second = ConstantGuide(0, discrete=True), ConstantGuide(2, discrete=True)
+    for guide in (first, second):
+        model = dqn(make_vec_env(CountingEnv, env_kwargs={"discrete": True}), learning_starts=10)
+        callback = JSRLCallback(guide, eval_env=eval_env, horizons=[2], eval_freq=20, n_guide_episodes=2, verbose=0)
+        calls_of_first = first.calls
+        model.learn(60, callback=callback)
+        assert eval_env.venv is inner and find_jsrl_wrapper(eval_env) is None
+    assert first.calls == calls_of_first  # the second run never called the first run's guide
+    assert second.calls > 0
+
+
+def test_an_eval_env_that_is_no_env_is_refused_naming_what_was_expected():
+    with pytest.raises(TypeError, match="eval_env must be a gymnasium Env, a VecEnv or a gymnasium env id, got list"):
+        JSRLCallback(ConstantGuide(1.0), eval_env=[1, 2])  # type: ignore[arg-type]

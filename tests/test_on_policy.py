@@ -68,7 +68,7 @@ def step_index(observations: dict | np.ndarray) -> np.ndarray:
 
 def callback(guide, env_kwargs: dict | None = None, eval_env: gym.Env | None = None, **kwargs) -> JSRLCallback:
     """A JSRL callback that keeps one horizon (no evaluation changes the stage during these short runs)."""
-    kwargs = {"horizons": [H], "eval_freq": 10**6, "n_horizon_episodes": 1, **kwargs}
+    kwargs = {"horizons": [H], "eval_freq": 10**6, "n_guide_episodes": 1, **kwargs}
     return JSRLCallback(guide, eval_env=Monitor(eval_env or CountingEnv(LENGTH, **(env_kwargs or {}))), **kwargs)
 
 
@@ -327,3 +327,42 @@ def test_ppo_with_jsrl_opens_the_combination_lock():
     assert jsrl.curriculum.stage == 2  # h = 0: the learner alone
     success, _ = evaluate_policy(model, eval_env, n_eval_episodes=1)  # deterministic lock and learner: one is exact
     assert success == 1.0
+
+
+class Interrupt(BaseCallback):
+    """Raises KeyboardInterrupt on the step at which num_timesteps reaches ``at`` (after the callbacks before it)."""
+
+    def __init__(self, at: int) -> None:
+        super().__init__()
+        self.at = at
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.at:
+            raise KeyboardInterrupt
+        return True
+
+
+def test_once_an_interrupted_learn_is_over_the_guide_never_acts_again():
+    env = make_vec_env(CountingEnv, n_envs=2, seed=0, env_kwargs={"episode_length": LENGTH})
+    model = PPO("MlpPolicy", env, n_steps=16, batch_size=32, n_epochs=1, policy_kwargs={"net_arch": [8]}, seed=0)
+    guide = ConstantGuide(GUIDE_ACTION)
+    with pytest.raises(KeyboardInterrupt):
+        model.learn(64, callback=CallbackList([callback(guide, horizons=[LENGTH - 1]), Interrupt(at=20)]))
+    calls = guide.calls
+    # The env the model keeps (with the wrapper an interrupted learn leaves behind): no roll-in, whole episodes.
+    evaluate_policy(model, model.get_env(), n_eval_episodes=4)
+    assert guide.calls == calls
+    episodes = [episode for per_env in env.get_attr("episode_actions") for episode in per_env]
+    assert all(step != [GUIDE_ACTION] for step in episodes[-1])
+
+
+def test_after_a_roll_in_that_outlasts_the_episodes_a_later_learn_works():
+    env = make_vec_env(CountingEnv, n_envs=1, seed=0, env_kwargs={"episode_length": 3})
+    model = PPO("MlpPolicy", env, n_steps=8, batch_size=8, n_epochs=1, policy_kwargs={"net_arch": [8]}, seed=0)
+    with pytest.raises(RuntimeError, match="100 episodes in a row of sub-env 0 ended during the guide's roll-in"):
+        model.learn(16, callback=callback(ConstantGuide(1.0), horizons=[3]))
+    model.learn(16, reset_num_timesteps=False)
+    assert model.num_timesteps >= 16
+    jsrl = callback(ConstantGuide(1.0), horizons=[1])
+    model.learn(16, callback=jsrl, reset_num_timesteps=False)
+    assert model.jsrl_state["guide_steps"] > 0

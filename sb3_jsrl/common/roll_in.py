@@ -117,12 +117,13 @@ class HiddenRollIn:
                 if terminated or truncated:
                     ended[k].append(info)
                     ended_in_a_row[k] += 1
+                    observation, _ = self.venv.env_method("reset", indices=[i])[0]
                     if ended_in_a_row[k] >= MAX_ENDED_ROLL_INS:
+                        # Reset first: the env stays usable (a later learn steps it) after this error.
                         raise RuntimeError(
                             f"{MAX_ENDED_ROLL_INS} episodes in a row of sub-env {i} ended during the guide's roll-in "
                             f"(last horizon {horizons[k]}): the guide horizon outlasts the episodes; use shorter horizons"
                         )
-                    observation, _ = self.venv.env_method("reset", indices=[i])[0]
                     horizons[k] = remaining[k] = draw_horizons(1)[0]
                     self.guide.reset(np.array([i]))
                 set_row(observations, i, observation)
