@@ -210,15 +210,14 @@ def _run_inspect(args: argparse.Namespace) -> None:
     horizons, stage, evaluations = curriculum["horizons"], curriculum["stage"], curriculum.get("evaluations", [])
     at = "" if timesteps is None else f", saved at {timesteps} steps"
     print(f"{args.model}: JSRL strategy {state.get('strategy')}{at}")
-    print(f"stage horizons {horizons}; now stage {stage} (h = {horizons[stage]}); {saved_schedule(state).describe()}")
+    now = f"stage horizons {horizons}; now stage {stage} (h = {horizons[stage]}); " if horizons else ""
+    print(f"{now}{saved_schedule(state).describe()}")
     listed = ", ".join(f"stage {s} (h = {horizons[s]}) at {step}" for s, step in passed_stages(curriculum))
     print(f"passed: {listed or 'none'}")
     print(f"{len(evaluations)} evaluations (steps, stage, h, mean return):")
     for evaluation in evaluations:
-        print(
-            f"  {evaluation['timestep']:>8} {evaluation['stage']:>3} {horizons[evaluation['stage']]:>5} "
-            f"{evaluation['mean_return']:.4g}"
-        )
+        horizon = evaluation.get("horizon", horizons[evaluation["stage"]])
+        print(f"  {evaluation['timestep']:>8} {evaluation['stage']:>3} {horizon:>5} {evaluation['mean_return']:.4g}")
     if args.plot:
         plot_curriculum(curriculum, args.plot, title=args.model)
         print(f"wrote {args.plot}")
@@ -245,7 +244,8 @@ def plot_curriculum(curriculum: dict[str, Any], path: str, title: str) -> None:
     evaluations = curriculum.get("evaluations", [])
     steps = [evaluation["timestep"] for evaluation in evaluations]
     figure, horizon_axes = plt.subplots(figsize=(6, 3.5), dpi=100)
-    horizon_axes.step(steps, [curriculum["horizons"][e["stage"]] for e in evaluations], where="post", color="C0")
+    horizons = [e.get("horizon", curriculum["horizons"][e["stage"]]) for e in evaluations]
+    horizon_axes.step(steps, horizons, where="post", color="C0")
     horizon_axes.set(
         xlabel="num_timesteps (a hidden roll-in's guide steps not included)", ylabel="guide horizon h", title=title
     )

@@ -43,13 +43,18 @@ def _required(data: dict[str, Any], key: str, where: str) -> Any:
     return data[key]
 
 
+def _check_stage(stage: int, horizons: list[int], what: str) -> None:
+    """A stage indexes the horizons; a schedule that draws from a distribution has none, and only stage 0."""
+    if stage >= max(1, len(horizons)):
+        raise ValueError(f"{what} {stage} is outside the saved horizons {horizons} (stages 0 to {max(1, len(horizons)) - 1})")
+
+
 def _check_evaluation(entry: object, horizons: list[int]) -> None:
     if not isinstance(entry, dict):
         raise ValueError(f"Every saved evaluation must be a dict, got {entry!r}")
     check_count(_required(entry, "timestep", "evaluation"), "a saved evaluation's timestep", "steps", minimum=0)
     stage = check_count(_required(entry, "stage", "evaluation"), "a saved evaluation's stage", "stages", minimum=0)
-    if stage >= len(horizons):
-        raise ValueError(f"A saved evaluation's stage {stage} is outside the saved horizons {horizons}")
+    _check_stage(stage, horizons, "A saved evaluation's stage")
     mean = _required(entry, "mean_return", "evaluation")
     if not is_number(mean) or not math.isfinite(mean):
         raise ValueError(f"A saved evaluation's mean_return must be a finite number, got {mean!r}")
@@ -91,10 +96,11 @@ def check_jsrl_state(state: object) -> dict[str, Any]:
     curriculum = _required(state, "curriculum", "top level")
     if not isinstance(curriculum, dict):
         raise ValueError(f"The saved curriculum must be a dict, got {curriculum!r}")
-    horizons = check_horizons(_required(curriculum, "horizons", "curriculum"), "the saved horizons")
+    saved_horizons = _required(curriculum, "horizons", "curriculum")
+    staged = SCHEDULES[strategy].staged or strategy == "random"
+    horizons = check_horizons(saved_horizons, "the saved horizons") if staged or saved_horizons else []
     stage = check_count(_required(curriculum, "stage", "curriculum"), "the saved stage", "stages", minimum=0)
-    if stage >= len(horizons):
-        raise ValueError(f"The saved stage {stage} is outside the saved horizons {horizons} (stages 0 to {len(horizons) - 1})")
+    _check_stage(stage, horizons, "The saved stage")
     evaluations = curriculum.get("evaluations", [])
     if not isinstance(evaluations, list):
         raise ValueError(f"The saved evaluations must be a list, got {evaluations!r}")
