@@ -70,6 +70,7 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         self._guide_steps_left = 0
         self._learner_everywhere = _read_only(np.zeros(self.num_envs, dtype=bool))
         self._guide_everywhere = _read_only(np.ones(self.num_envs, dtype=bool))
+        self._learner_flags, self._guide_flags = [False] * self.num_envs, [True] * self.num_envs
         self.guide_acting = self._learner_everywhere
         self._last_obs: VecEnvObs | None = None
         self._executed_actions: np.ndarray | None = None
@@ -194,37 +195,46 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        # Copy: DummyVecEnv keeps a reference to the array, and the caller's array is its replay-buffer action.
-        actions = np.array(actions, copy=True)
         self.guide_acting = self._learner_everywhere
         if self._guide_steps_left > 0:
-            self._guide_where_it_acts(actions)
+            actions = self._guide_where_it_acts(actions)
+        else:
+            # Copy: DummyVecEnv keeps a reference to the array, and the caller's array is its replay-buffer action.
+            actions = np.array(actions, copy=True)
         self._executed_actions = actions
         self.venv.step_async(actions)
 
-    def _guide_where_it_acts(self, actions: np.ndarray) -> None:
-        """Write the guide's actions into ``actions`` for the sub-envs whose episodes are within their horizon."""
+    def _guide_where_it_acts(self, actions: np.ndarray) -> np.ndarray:
+        """:return: the actions to execute: the guide's for the sub-envs whose episodes are within their horizon"""
         if self._permit is not None and not self._permit.take_step():
             # Nobody will store what the guide would execute: the episodes under way go on without it.
             self.episode_horizons[:] = 0
             self._update_guide_window()
-            return
+            return np.array(actions, copy=True)
         if self._last_obs is None:
             raise RuntimeError("JSRLVecEnvWrapper.step_async was called before reset()")
+        # A new array, of the action space's shape and type: executed as it is where the guide acts everywhere.
         guide_actions = self.guide_adapter.act(self._last_obs)
         # One sub-env with guide steps left is a sub-env the guide acts in.
         guide_acting = self._guide_everywhere if self.num_envs == 1 else self._step_count < self._guide_until
         if guide_acting is self._guide_everywhere or guide_acting.all():
-            actions[:] = guide_actions
             self.guide_acting = self._guide_everywhere
-        else:
-            actions[guide_acting] = guide_actions[guide_acting]
-            self.guide_acting = guide_acting
+            return guide_actions
+        actions = np.array(actions, copy=True)
+        actions[guide_acting] = guide_actions[guide_acting]
+        self.guide_acting = guide_acting
+        return actions
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
         assert self._executed_actions is not None
-        guide_acting = self.guide_acting.tolist()
+        # Who acted, as Python bools: the two common cases without a numpy call.
+        if self.guide_acting is self._learner_everywhere:
+            guide_acting = self._learner_flags
+        elif self.guide_acting is self._guide_everywhere:
+            guide_acting = self._guide_flags
+        else:
+            guide_acting = self.guide_acting.tolist()
         executed_actions = self._executed_actions
         # By index: iterating over an array ends in an IndexError, whose message numpy formats at some cost.
         for i, (info, guide_acted) in enumerate(zip(infos, guide_acting, strict=True)):
