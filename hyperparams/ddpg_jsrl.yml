@@ -19,7 +19,7 @@ MountainCarContinuous-v0:
   callback:
     - sb3_jsrl.zoo.ZooJSRLCallback:
         n_stages: 5
-        n_horizon_episodes: 10
+        n_guide_episodes: 10
         eval_freq: 1000
         n_eval_episodes: 5
         window: 3

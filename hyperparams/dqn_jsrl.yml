@@ -29,7 +29,7 @@ sb3_jsrl/CombinationLock-v0:
         guide: combination_lock?epsilon=0.05&seed=0
   callback:
     - sb3_jsrl.zoo.ZooJSRLCallback:
-        n_horizon_episodes: 10
+        n_guide_episodes: 10
         n_stages: 12
         eval_freq: 500
         n_eval_episodes: 10

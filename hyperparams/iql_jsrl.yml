@@ -31,7 +31,7 @@ PointMaze_UMaze-v3:
   callback:
     - sb3_jsrl.zoo.ZooJSRLCallback:
         n_stages: 5
-        n_horizon_episodes: 20
+        n_guide_episodes: 20
         eval_freq: 2000
         n_eval_episodes: 10
         window: 3

@@ -37,7 +37,8 @@ def guide_for(algo) -> ConstantGuide:
 
 
 def jsrl(algo, **kwargs) -> JSRLCallback:
-    options = {"eval_freq": 10_000, "verbose": 0, **({} if "schedule" in kwargs else {"horizons": [3]}), **kwargs}
+    own_horizons = "schedule" in kwargs or "max_horizon" in kwargs
+    options = {"eval_freq": 10_000, "verbose": 0, **({} if own_horizons else {"horizons": [3]}), **kwargs}
     return JSRLCallback(guide_for(algo), eval_env=CountingEnv(discrete=is_discrete(algo), episode_length=EPISODE), **options)
 
 
@@ -229,6 +230,15 @@ def test_the_plan_warns_when_a_learn_ends_before_its_curriculum_can_reach_the_la
     assert not [w for w in caught if "JSRLCallback" in str(w.message)]
     plan = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("JSRL: "))
     assert plan.endswith("; the last stage (h = 0) from step 90 at the earliest (9 evaluations of 10)")
+
+
+def test_the_plan_says_which_stages_rounding_to_the_same_horizon_were_merged(capsys):
+    model = make_model(DQN)
+    model.learn(20, callback=jsrl(DQN, max_horizon=9, eval_freq=10, verbose=1))
+    plan = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("JSRL: "))
+    assert "stage horizons [8, 7, 6, 5, 4, 3, 2, 1, 0] (10 stages of H1 = 9 round to 9 distinct horizons" in plan
+    assert "the stages at h = 4 are merged" in plan
+    assert model.jsrl_state["curriculum"]["horizons"] == [8, 7, 6, 5, 4, 3, 2, 1, 0]
 
 
 def test_an_eval_freq_beyond_the_budget_is_warned_about():

@@ -468,11 +468,14 @@ class DecayingCap(Schedule):
     def __init__(self, cap: Callable[[float], float] | float | None = None, max_horizon: int | None = None) -> None:
         if cap is None:
             self.cap: Callable[[float], float] = lambda progress_remaining: progress_remaining
+            self._cap_words = "the progress remaining"
         elif callable(cap):
             self.cap = cap
+            self._cap_words = repr(cap)
         else:
             fraction = check_probability(cap, "cap")
             self.cap = lambda _: fraction
+            self._cap_words = f"{fraction:g}"
         self.max_horizon = None if max_horizon is None else check_count(max_horizon, "max_horizon", "steps")
         self._clock: RunClock | None = None
 
@@ -500,7 +503,7 @@ class DecayingCap(Schedule):
 
     def describe(self) -> str:
         return (
-            f"h drawn per sub-env and episode uniformly from 0 to a cap ({self.cap!r} of H1 = {self.max_horizon}); "
+            f"h drawn per sub-env and episode uniformly from 0 to a cap ({self._cap_words} of H1 = {self.max_horizon}); "
             f"evaluations of the learner alone"
         )
 
