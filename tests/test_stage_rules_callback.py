@@ -4,11 +4,11 @@ never trains, so each stage's success rate is known exactly (docs/benchmarks.md 
 import numpy as np
 import pytest
 from coin_env import CoinEnv
-from sb3_jsrl.schedules import Curriculum, MovingAverageRule, SequentialTestRule
 from stable_baselines3 import DQN
 from stable_baselines3.common.monitor import Monitor
 
 from sb3_jsrl import JSRLCallback
+from sb3_jsrl.schedules import Curriculum, MovingAverageRule, SequentialTestRule
 
 HORIZONS = [9, 8, 7, 6, 5, 4, 3, 2, 1, 0]  # ten stages over 10-step episodes
 EVAL_FREQ = 10  # one evaluation every 10 env steps: 60 evaluations in 600 steps
