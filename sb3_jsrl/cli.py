@@ -8,15 +8,12 @@ import math
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import gymnasium as gym
 
 from sb3_jsrl.iql.cli import add_iql_subcommand
 from sb3_jsrl.sweep.cli import add_sweep_subcommand
-
-if TYPE_CHECKING:
-    from sb3_jsrl.common.curriculum import Curriculum
 
 # torch and SB3 are imported by the subcommand that runs, not here: `sb3-jsrl --help` and `--version` stay fast.
 
@@ -190,8 +187,8 @@ def read_jsrl_state(path: str) -> tuple[dict[str, Any], int | None]:
     JSON in the zip's ``data`` member, so nothing is unpickled and no code from the file runs.
 
     :param path: the model ``.zip``
-    :return: the ``jsrl_state`` and the model's ``num_timesteps`` (``None`` if absent)
-    :raise ValueError: when the file is no SB3 model or holds no JSRL state
+    :return: the ``jsrl_state`` (checked, in the current form) and the model's ``num_timesteps`` (``None`` if absent)
+    :raise ValueError: when the file is no SB3 model or holds no JSRL state, or one edited into nonsense
     """
     import zipfile
 
@@ -204,36 +201,33 @@ def read_jsrl_state(path: str) -> tuple[dict[str, Any], int | None]:
     if not isinstance(state, dict) or not isinstance(state.get("curriculum"), dict):
         raise ValueError(f"{path} holds no jsrl_state: it was not trained with JSRLCallback (or saved before learn ended)")
     timesteps = data.get("num_timesteps")
+    from sb3_jsrl.common.jsrl_state import check_jsrl_state
+
+    try:
+        state = check_jsrl_state(state)
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from error
     return state, timesteps if isinstance(timesteps, int) else None
 
 
 def _run_inspect(args: argparse.Namespace) -> None:
-    import numpy as np
-
-    from sb3_jsrl.common.curriculum import Curriculum
+    from sb3_jsrl.common.jsrl_state import passed_stages, saved_schedule
 
     state, timesteps = read_jsrl_state(args.model)
-    curriculum = Curriculum.from_dict(state["curriculum"])
+    curriculum = state["curriculum"]
+    horizons, stage, evaluations = curriculum["horizons"], curriculum["stage"], curriculum.get("evaluations", [])
     at = "" if timesteps is None else f", saved at {timesteps} steps"
     print(f"{args.model}: JSRL strategy {state.get('strategy')}{at}")
-    best = "none yet" if np.isinf(curriculum.best_moving_average) else f"{curriculum.best_moving_average:.4g}"
-    print(
-        f"stage horizons {curriculum.horizons}; now stage {curriculum.stage} (h = {curriculum.horizon}); "
-        f"best moving average {best}; a stage passes with a moving average of {curriculum.window} evaluations"
-    )
-    passed = curriculum.passed_stages()
-    listed = ", ".join(f"stage {stage} (h = {curriculum.horizons[stage]}) at {step}" for stage, step in passed)
+    now = f"stage horizons {horizons}; now stage {stage} (h = {horizons[stage]}); " if horizons else ""
+    print(f"{now}{saved_schedule(state).describe()}")
+    listed = ", ".join(f"stage {s} (h = {horizons[s]}) at {step}" for s, step in passed_stages(curriculum))
     print(f"passed: {listed or 'none'}")
-    print(f"{len(curriculum.evaluations)} evaluations (steps, stage, h, mean return):")
-    for evaluation in curriculum.evaluations:
-        print(
-            f"  {evaluation.timestep:>8} {evaluation.stage:>3} {curriculum.horizons[evaluation.stage]:>5} "
-            f"{evaluation.mean_return:.4g}"
-        )
+    print(f"{len(evaluations)} evaluations (steps, stage, h, mean return):")
+    for evaluation in evaluations:
+        horizon = evaluation.get("horizon", horizons[evaluation["stage"]])
+        print(f"  {evaluation['timestep']:>8} {evaluation['stage']:>3} {horizon:>5} {evaluation['mean_return']:.4g}")
     if args.plot:
-        measurement = state.get("guide_measurement")
-        guide_return = measurement.get("mean_return") if isinstance(measurement, dict) else None
-        plot_curriculum(state["curriculum"], args.plot, title=args.model, guide_return=guide_return)
+        plot_curriculum(state, args.plot, title=args.model)
         print(f"wrote {args.plot}")
 
 
@@ -252,17 +246,21 @@ class TracePoint:
     passed: bool
 
 
-def curriculum_trace(curriculum: dict[str, Any], guide_return: float | None = None) -> list[TracePoint]:
+def _guide_return(state: dict[str, Any]) -> float | None:
+    measurement = state.get("guide_measurement")
+    return measurement.get("mean_return") if isinstance(measurement, dict) else None
+
+
+def curriculum_trace(state: dict[str, Any]) -> list[TracePoint]:
     """
-    :param curriculum: a saved ``jsrl_state["curriculum"]``; evaluations that carry their ``statistic``, ``target``
-        and ``passed`` are drawn as saved, older ones (0.1) are judged again by the paper's rule with the saved
-        ``window``, ``tolerance`` and ``threshold``
-    :param guide_return: the guide's measured return, where the best started (0.1 saved none: then it is inferred,
-        as the saved best when that exceeds every moving average the evaluations give, else no start)
+    :param state: a checked ``jsrl_state`` (:func:`~sb3_jsrl.common.jsrl_state.check_jsrl_state`); evaluations that
+        carry their ``statistic``, ``target`` and ``passed`` are drawn as saved, 0.1's (which carry none) are judged
+        again by 0.1's rule (the paper's, with a per-stage window) at their saved stages
     :return: one point per evaluation
     """
-    from sb3_jsrl.common.curriculum import Curriculum, Judgement
+    from sb3_jsrl.common.stage_rules import MovingAverageRule, StageVerdict
 
+    curriculum = state["curriculum"]
     horizons = list(curriculum["horizons"])
     evaluations = list(curriculum.get("evaluations", []))
     stages_after = [e["stage"] for e in evaluations[1:]] + [int(curriculum["stage"])]
@@ -272,48 +270,53 @@ def curriculum_trace(curriculum: dict[str, Any], guide_return: float | None = No
             for e, after in zip(evaluations, stages_after, strict=True)
         ]
 
-    def judge_again(best: float | None) -> tuple[list[Judgement], float]:
-        # At each evaluation's saved stage: the stages are the run's, the replay gives only what the rule compared.
-        replay = Curriculum.from_dict({**curriculum, "stage": 0, "evaluations": [], "best_moving_average": best})
-        judged = []
+    def judge_again(best: float | None) -> tuple[list[StageVerdict], float]:
+        rule = MovingAverageRule(
+            curriculum["window"], curriculum["tolerance"], curriculum.get("threshold"), per_stage_window=True
+        )
+        rule.start(None if best is None else [best])
+        verdicts, stage = [], None
         for evaluation in evaluations:
-            replay.stage = evaluation["stage"]
-            judged.append(replay.judge(evaluation["timestep"], evaluation["mean_return"], advance=False))
-        return judged, replay.best_moving_average
+            if evaluation["stage"] != stage:  # the run's stages, not the replay's: it gives only what the rule compared
+                rule.means, stage = [], evaluation["stage"]
+            verdicts.append(rule.judge([evaluation["mean_return"]]))
+        return verdicts, rule.best
 
-    judged, replayed_best = judge_again(guide_return)
+    # 0.1 saved no guide return: the best started from it when the saved best exceeds every replayed moving average.
+    guide_return = _guide_return(state)
+    verdicts, replayed_best = judge_again(guide_return)
     saved_best = curriculum.get("best_moving_average")
     if guide_return is None and saved_best is not None and saved_best > replayed_best:
-        judged, _ = judge_again(saved_best)
+        verdicts, _ = judge_again(saved_best)
     return [
-        TracePoint(
-            e["timestep"], e["stage"], horizons[after], e["mean_return"], j.moving_average, j.target, after > e["stage"]
-        )
-        for e, after, j in zip(evaluations, stages_after, judged, strict=True)
+        TracePoint(e["timestep"], e["stage"], horizons[after], e["mean_return"], v.statistic, v.target, after > e["stage"])
+        for e, after, v in zip(evaluations, stages_after, verdicts, strict=True)
     ]
 
 
-def rule_label(curriculum: dict[str, Any]) -> str:
-    """:return: what the stage rule's line is, naming its test or its tolerance"""
-    rule = curriculum.get("rule")
-    if isinstance(rule, dict) and rule.get("name"):
-        return f"target of the stage rule ({rule['name']})"
-    if curriculum.get("threshold") is not None:
-        return f"target: the threshold {curriculum['threshold']:.4g}"
-    return f"target: best moving average - {curriculum['tolerance']:.0%} of |best|"
+def rule_label(rule: dict[str, Any]) -> str:
+    """
+    :param rule: a saved stage rule's state (``jsrl_state["schedule"]["rule"]``)
+    :return: what the stage rule's target line is, naming its tolerance or its test
+    """
+    if rule["name"] == "sequential_test":
+        return f"target: the sequential test's pass bound (error rates alpha {rule['alpha']:g}, beta {rule['beta']:g})"
+    if rule["name"] != "moving_average":
+        return f"target of the stage rule {rule['name']}"
+    if rule.get("threshold") is not None:
+        return f"target: the threshold {rule['threshold']:.4g}"
+    return f"target: best moving average - {rule['tolerance']:.0%} of |best|"
 
 
-def plot_curriculum(
-    curriculum: "Curriculum | dict[str, Any]", path: str, title: str, guide_return: float | None = None
-) -> list[str]:
+def plot_curriculum(state: dict[str, Any], path: str, title: str) -> list[str]:
     """
     Draw the guide horizon over the evaluations (dropping at the evaluation that passed a stage) above the
-    evaluations' mean returns, the stage rule's statistic and its target.
+    evaluations' mean returns, and the stage rule's statistic against its target (beside the returns for the paper's
+    rule, in a panel of their own for a test, whose statistic is not a return).
 
-    :param curriculum: a :class:`~sb3_jsrl.common.curriculum.Curriculum` or a saved ``jsrl_state["curriculum"]``
+    :param state: a run's ``jsrl_state`` (``model.jsrl_state``, or what ``sb3-jsrl inspect`` read)
     :param path: the PNG to write (written whole or not at all)
     :param title: the figure's title
-    :param guide_return: the guide's measured return, the first best (see :func:`curriculum_trace`)
     :return: the legend's labels
     """
     import os
@@ -329,10 +332,16 @@ def plot_curriculum(
     import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
 
-    data = curriculum if isinstance(curriculum, dict) else curriculum.to_dict()
-    trace = curriculum_trace(data, guide_return)
+    from sb3_jsrl.common.jsrl_state import check_jsrl_state
+
+    state = check_jsrl_state(state)
+    rule = state["schedule"].get("rule")
+    trace = curriculum_trace(state)
     steps = [point.timestep for point in trace]
-    figure, (horizon_axes, return_axes) = plt.subplots(2, 1, sharex=True, figsize=(7, 5), dpi=100)
+    paper_rule = rule is not None and rule["name"] == "moving_average"
+    rows = 2 if rule is None or paper_rule else 3
+    figure, axes = plt.subplots(rows, 1, sharex=True, figsize=(7, 2.5 * rows), dpi=100)
+    horizon_axes, return_axes = axes[0], axes[1]
     horizon_axes.step(steps, [point.horizon_after for point in trace], where="post", color="C0", label="guide horizon h")
     passes = [point for point in trace if point.passed]
     horizon_axes.plot(
@@ -340,17 +349,25 @@ def plot_curriculum(
     )
     horizon_axes.yaxis.set_major_locator(MaxNLocator(integer=True))
     horizon_axes.set(ylabel="guide horizon h (steps)", title=title)
-    horizon_axes.legend(loc="upper right", fontsize="small")
     return_axes.plot(steps, [p.mean_return for p in trace], "o", color="C1", fillstyle="none", label="evaluation mean return")
-    statistic = "moving average of the stage's evaluations" if "window" in data else "the stage rule's statistic"
-    return_axes.plot(steps, [p.statistic for p in trace], "x-", color="C2", label=statistic)
-    return_axes.step(steps, [p.target for p in trace], where="post", color="C3", linestyle="--", label=rule_label(data))
-    best_from_guide = guide_return is not None or (trace and data.get("threshold") is None and not math.isnan(trace[0].target))
-    if best_from_guide:
-        return_axes.plot([], [], " ", label="(the first best is the guide's return)")
-    return_axes.set(xlabel="num_timesteps (a hidden roll-in's guide steps not included)", ylabel="return")
-    return_axes.legend(loc="best", fontsize="small")
-    labels = [text.get_text() for axes in (horizon_axes, return_axes) for text in axes.get_legend().get_texts()]
+    return_axes.set(ylabel="return")
+    if rule is not None:
+        rule_axes = return_axes if paper_rule else axes[2]
+        statistic = "moving average of evaluations" if paper_rule else "the test's log-likelihood ratio"
+        rule_axes.plot(steps, [p.statistic for p in trace], "x-", color="C2", label=statistic)
+        rule_axes.step(steps, [p.target for p in trace], where="post", color="C3", linestyle="--", label=rule_label(rule))
+        if (
+            paper_rule
+            and rule.get("threshold") is None
+            and (_guide_return(state) is not None or (trace and not math.isnan(trace[0].target)))
+        ):
+            rule_axes.plot([], [], " ", label="(the first best is the guide's return)")
+        if not paper_rule:
+            rule_axes.set(ylabel="evidence")
+    axes[-1].set(xlabel="num_timesteps (a hidden roll-in's guide steps not included)")
+    for panel in axes:
+        panel.legend(loc="best", fontsize="small")
+    labels = [text.get_text() for panel in axes for text in panel.get_legend().get_texts()]
     figure.tight_layout()
     directory, name = os.path.split(os.path.abspath(path))
     handle, temporary = tempfile.mkstemp(dir=directory, suffix=os.path.splitext(name)[1] or ".png")
