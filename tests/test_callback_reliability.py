@@ -252,3 +252,29 @@ def test_random_strategy_draws_each_episodes_horizon_from_the_stage_horizons():
     counter = GuideStepsPerEpisode()
     model.learn(400, callback=CallbackList([jsrl(DQN, strategy="random", horizons=[6, 3, 0]), counter]))
     assert set(counter.episodes) == {6, 3, 0}
+
+
+class GuidedStepIndices(BaseCallback):
+    """The step index within its episode (CountingEnv's observation) of every step the guide took."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.indices: list[int] = []
+
+    def _on_step(self) -> bool:
+        observations = self.locals["new_obs"]
+        for i, info in enumerate(self.locals["infos"]):
+            if info["guide_acted"]:
+                # The observation after the step; at an episode's end the terminal one.
+                t = info["terminal_observation"][0] if self.locals["dones"][i] else observations[i][0]
+                self.indices.append(int(t) - 1)
+        return True
+
+
+@pytest.mark.parametrize("algo", [DQN, SAC], ids=lambda a: a.__name__)
+def test_a_continued_learn_never_jump_starts_episodes_mid_way(algo):
+    model = make_model(algo, env=make_vec_env(CountingEnv, n_envs=2, env_kwargs={"discrete": is_discrete(algo)}))
+    model.learn(12, callback=jsrl(algo))  # 6 steps of each sub-env's 5-step episodes: the next ones are under way
+    recorder = GuidedStepIndices()
+    model.learn(40, callback=CallbackList([jsrl(algo), recorder]), reset_num_timesteps=False)
+    assert recorder.indices and set(recorder.indices) == {0, 1, 2}  # h = 3: steps 0-2 of an episode, never later

@@ -99,3 +99,18 @@ def test_parameter_versions_move_with_every_in_place_write():
         parameters[0].add_(1.0)
     after = sb3_compat.parameter_versions(parameters)
     assert after[0] > before[0] and after[1:] == before[1:]
+
+
+def test_episodes_under_way_are_marked_for_an_off_policy_learner_only():
+    model = dqn()
+    model.learn(6)
+    assert sb3_compat.last_episode_starts(model).all()  # type: ignore[union-attr]  # SB3 off-policy never updates it
+    sb3_compat.mark_episodes_under_way(model)
+    assert not sb3_compat.last_episode_starts(model).any()  # type: ignore[union-attr]
+    model.learn(2)  # a reset marks them again
+    assert sb3_compat.last_episode_starts(model).all()  # type: ignore[union-attr]
+    ppo = PPO("MlpPolicy", make_vec_env(CountingEnv), n_steps=4, batch_size=4, policy_kwargs={"net_arch": [8]})
+    ppo.learn(5)
+    before = sb3_compat.last_episode_starts(ppo)
+    sb3_compat.mark_episodes_under_way(ppo)
+    np.testing.assert_array_equal(sb3_compat.last_episode_starts(ppo), before)  # PPO keeps its own

@@ -20,7 +20,12 @@ from sb3_jsrl.common.jsrl_state import check_jsrl_state, resume_schedule
 from sb3_jsrl.common.jsrl_vec_env import JSRLVecEnvWrapper
 from sb3_jsrl.common.reporting import CurriculumReport, budget, json_number
 from sb3_jsrl.common.roll_in import RollIn, check_roll_in
-from sb3_jsrl.common.sb3_compat import progress_remaining, record_episodes, rollout_buffer_actions
+from sb3_jsrl.common.sb3_compat import (
+    mark_episodes_under_way,
+    progress_remaining,
+    record_episodes,
+    rollout_buffer_actions,
+)
 from sb3_jsrl.common.schedules import Curriculum, GuideMeasurement, RandomHorizons, RunClock, Schedule
 from sb3_jsrl.common.stage_rules import MovingAverageRule, StageVerdict
 from sb3_jsrl.common.step_permit import StepPermit
@@ -457,5 +462,6 @@ class JSRLCallback(BaseCallback):
     def _on_training_end(self) -> None:
         self._permit.close()
         self._remove_wrappers()
+        mark_episodes_under_way(self.model)
         self._save_state()
         self._report.end(self.num_timesteps, self._evaluations)

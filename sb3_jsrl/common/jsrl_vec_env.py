@@ -161,8 +161,10 @@ class JSRLVecEnvWrapper(VecEnvWrapper):
         :param at_start: per sub-env, whether its episode has not taken a step yet
         """
         self._last_obs = observations
-        self._episode_first_steps[:] = self._step_count
+        # Episodes under way started before now (at least a step ago): a new schedule must not jump-start them.
+        self._episode_first_steps[:] = self._step_count - 1
         self.episode_horizons[:] = 0
+        self._update_guide_window()
         self._start_episodes(np.flatnonzero(at_start))
 
     def _redraw_unstarted_episodes(self) -> None:

@@ -32,6 +32,19 @@ def last_episode_starts(model: BaseAlgorithm) -> np.ndarray | None:
     return None if starts is None else np.asarray(starts, dtype=bool)
 
 
+def mark_episodes_under_way(model: BaseAlgorithm) -> None:
+    """
+    At the end of ``learn``, mark the episodes under way as started: off-policy algorithms never update
+    ``_last_episode_starts`` after the reset of ``_setup_learn``, so a later ``learn(reset_num_timesteps=False)``
+    would otherwise show them as just begun (and a JSRL wrapper would jump-start them mid-episode). SB3's off-policy
+    code does not read it; its next reset sets it again.
+
+    :param model: an off-policy learner whose ``learn`` ends
+    """
+    if isinstance(model, OffPolicyAlgorithm) and model.env is not None:
+        model._last_episode_starts = np.zeros(model.env.num_envs, dtype=bool)
+
+
 def restart_rollout(model: BaseAlgorithm) -> None:
     """
     Reset the model's training env and make the next rollout start from the new episodes. ``set_env`` only discards
