@@ -2,7 +2,6 @@
 
 import gymnasium as gym
 import numpy as np
-import pytest
 from bc_support import expert_dataset
 from stable_baselines3 import DQN, SAC
 from stable_baselines3.common.monitor import Monitor
@@ -16,7 +15,6 @@ from sb3_jsrl.envs.known_expert import KnownExpertEnv
 
 # Runs here that end before the callback's first evaluation do so on purpose: they test the roll-in, not the
 # curriculum (tests/test_callback_reliability.py checks the warning itself).
-pytestmark = pytest.mark.filterwarnings("ignore:JSRLCallback evaluates first at:UserWarning")
 
 LOCK = {"horizon": 6, "n_actions": 3}
 GUIDE_HORIZON = 3

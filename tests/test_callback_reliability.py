@@ -19,7 +19,6 @@ from sb3_jsrl.schedules import Curriculum, MovingAverageRule
 
 # Runs here that end before the callback's first evaluation do so on purpose: they test the roll-in, not the
 # curriculum (tests/test_callback_reliability.py checks the warning itself).
-pytestmark = pytest.mark.filterwarnings("ignore:JSRLCallback evaluates first at:UserWarning")
 
 ALGOS = [DQN, QRDQN, SAC, TD3]
 EPISODE = 5

@@ -27,7 +27,6 @@ from sb3_jsrl.iql import IQL, advantage_weights, expectile_loss
 
 # Runs here that end before the callback's first evaluation do so on purpose: they test the roll-in, not the
 # curriculum (tests/test_callback_reliability.py checks the warning itself).
-pytestmark = pytest.mark.filterwarnings("ignore:JSRLCallback evaluates first at:UserWarning")
 
 TINY = {"net_arch": [16]}
 

@@ -61,7 +61,6 @@ def test_evaluation_never_steps_or_resets_the_training_env():
     assert len(model.jsrl_state["curriculum"]["evaluations"]) == 5
 
 
-@pytest.mark.filterwarnings("ignore:JSRLCallback evaluates first at:UserWarning")  # no evaluation needed
 def test_one_line_use_wraps_beneath_vec_transpose_image_and_unwraps_after_training():
     env = make_vec_env(CountingEnv, env_kwargs={"discrete": True, "obs_type": "image"})
     seen = []

@@ -19,7 +19,6 @@ from sb3_jsrl.envs.known_expert import KnownExpertEnv
 
 # Runs here that end before the callback's first evaluation do so on purpose: they test the roll-in, not the
 # curriculum (tests/test_callback_reliability.py checks the warning itself).
-pytestmark = pytest.mark.filterwarnings("ignore:JSRLCallback evaluates first at:UserWarning")
 
 # Online transitions get this observation, which no dataset observation (in [-1, 1]) can have.
 ONLINE_MARK = 5.0

@@ -16,7 +16,6 @@ from sb3_jsrl.qtopt import QTOpt
 
 # Runs here that end before the callback's first evaluation do so on purpose: they test the roll-in, not the
 # curriculum (tests/test_callback_reliability.py checks the warning itself).
-pytestmark = pytest.mark.filterwarnings("ignore:JSRLCallback evaluates first at:UserWarning")
 
 HORIZON = 2
 GUIDE_BOX_ACTION = 1.0  # in [-2, 2]: SB3 stores it scaled, as 0.5
