@@ -342,7 +342,11 @@ def plot_curriculum(state: dict[str, Any], path: str, title: str) -> list[str]:
     rows = 2 if rule is None or paper_rule else 3
     figure, axes = plt.subplots(rows, 1, sharex=True, figsize=(7, 2.5 * rows), dpi=100)
     horizon_axes, return_axes = axes[0], axes[1]
-    horizon_axes.step(steps, [point.horizon_after for point in trace], where="post", color="C0", label="guide horizon h")
+    # From the run's start at the first evaluation's stage: the drop at a passing evaluation shows from the first one on.
+    first = [(0, state["curriculum"]["horizons"][trace[0].stage])] if trace and state["curriculum"]["horizons"] else []
+    horizon_steps = [step for step, _ in first] + steps
+    horizon_values = [h for _, h in first] + [point.horizon_after for point in trace]
+    horizon_axes.step(horizon_steps, horizon_values, where="post", color="C0", label="guide horizon h")
     passes = [point for point in trace if point.passed]
     horizon_axes.plot(
         [p.timestep for p in passes], [p.horizon_after for p in passes], "v", color="C0", label="a stage passed here"
