@@ -18,7 +18,7 @@ from pathlib import Path
 
 import yaml
 
-from sb3_jsrl import Curriculum
+from sb3_jsrl.common.jsrl_state import passed_stages
 from sb3_jsrl.sweep import open_storage, run_sweep, spec_from_dict, trial_key
 from sb3_jsrl.sweep.report import write_report
 
@@ -49,10 +49,10 @@ def main() -> None:
         text = open_storage(storage).read_text(f"{trial_key(task, method, seed)}/jsrl_state.json")
         state = (json.loads(text) if text is not None else None) or {}  # null for plain DQN
         if state.get("strategy") == "curriculum":
-            curriculum = Curriculum.from_dict(state["curriculum"])
-            passed = ", ".join(f"stage {stage} at {step}" for stage, step in curriculum.passed_stages()) or "none"
-            last = len(curriculum.horizons) - 1
-            print(f"{task} {method} seed {seed}: curriculum at stage {curriculum.stage} of {last}; passed: {passed}")
+            curriculum = state["curriculum"]
+            passed = ", ".join(f"stage {stage} at {step}" for stage, step in passed_stages(curriculum)) or "none"
+            last = len(curriculum["horizons"]) - 1
+            print(f"{task} {method} seed {seed}: curriculum at stage {curriculum['stage']} of {last}; passed: {passed}")
     print(write_report(storage, reps=200 if args.smoke else 2000))  # a smoke run's intervals need not be tight
 
 

@@ -25,7 +25,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("zoo_cli")]
 REPO_ROOT = Path(__file__).resolve().parent.parent
 LOCK_ID = "sb3_jsrl/CombinationLock-v0"
 LOCK_NAME = "sb3_jsrl-CombinationLock-v0"  # the zoo's folder name for the id
-JSRL_LOG_KEYS = ("jsrl/", "horizon", "stage", "guide_fraction", "eval_mean", "moving_average", "best")
+JSRL_LOG_KEYS = ("jsrl/", "horizon", "stage", "guide_fraction", "eval_mean", "statistic", "target")
 STOCK = ["-conf", str(REPO_ROOT / "hyperparams" / "dqn_jsrl.yml"), "-n", "600", "--eval-freq", "-1"]
 OPTIMIZE = [
     "--n-trials",
