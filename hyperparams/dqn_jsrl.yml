@@ -33,6 +33,4 @@ sb3_jsrl/CombinationLock-v0:
         n_stages: 12
         eval_freq: 500
         n_eval_episodes: 10
-        window: 2
-        tolerance: 0.05
         verbose: 1

@@ -34,6 +34,4 @@ PointMaze_UMaze-v3:
         n_guide_episodes: 20
         eval_freq: 2000
         n_eval_episodes: 10
-        window: 3
-        tolerance: 0.05
         verbose: 1

@@ -24,8 +24,6 @@ MountainCarContinuous-v0:
         n_horizon_episodes: 10
         eval_freq: 1000
         n_eval_episodes: 5
-        window: 3
-        tolerance: 0.05
         verbose: 1
 
 # Grasping from 48x48 camera images with the privileged scripted expert as guide, as sac_jsrl.yml's Kuka entries
@@ -54,8 +52,6 @@ sb3_jsrl/KukaGrasp-v0: &kuka
         n_horizon_episodes: 20
         eval_freq: 1000
         n_eval_episodes: 10
-        window: 3
-        tolerance: 0.05
         verbose: 1
 
 sb3_jsrl/KukaInstanceGrasp-v0: *kuka

@@ -34,12 +34,10 @@ MountainCarContinuous-v0:
         n_guide_episodes: 10
         eval_freq: 1000
         n_eval_episodes: 5
-        window: 3
-        tolerance: 0.05
         verbose: 1
 
-# Grasping from 48x48 camera images (JSRL paper, Section 6.2), the privileged scripted expert as guide (95% success in about 6 steps over 100 seeded episodes, docs/kuka.md). H1 is measured from 20 expert episodes; evaluation every 1000 steps with a window of
-# 3, as the paper's grasping runs.
+# Grasping from 48x48 camera images (JSRL paper, Section 6.2), the privileged scripted expert as guide (95% success in about 6 steps over 100 seeded episodes, docs/kuka.md). H1 is measured from 20 expert episodes; evaluation every 1000 steps, as
+# the paper's grasping runs, judged by the default stage rule (a sequential test; the paper's window of 3 is MovingAverageRule's).
 # ent_coef starts at 0.01 (then tuned): episodes end at the grasp, and SAC's entropy bonus, about alpha * 3.5 per
 # step at first, makes not grasping pay more than the grasp's reward of 1 while alpha is large (with the default
 # 'auto', alpha 1.0, the learner learned to avoid grasping for the first 7k steps).
@@ -64,8 +62,6 @@ sb3_jsrl/KukaGrasp-v0: &kuka
         n_guide_episodes: 20
         eval_freq: 1000
         n_eval_episodes: 10
-        window: 3
-        tolerance: 0.05
         verbose: 1
 
 # Instance grasping: a fourth image channel marks the target; the expert grasps the target.
@@ -104,6 +100,4 @@ PointMaze_UMaze-v3:
         n_guide_episodes: 20
         eval_freq: 2000
         n_eval_episodes: 10
-        window: 3
-        tolerance: 0.05
         verbose: 1

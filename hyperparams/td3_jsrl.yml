@@ -22,6 +22,4 @@ MountainCarContinuous-v0:
         n_guide_episodes: 10
         eval_freq: 1000
         n_eval_episodes: 5
-        window: 3
-        tolerance: 0.05
         verbose: 1
