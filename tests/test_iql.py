@@ -273,7 +273,7 @@ MountainCarContinuous-v0:
   callback:
     - sb3_jsrl.zoo.ZooJSRLCallback:
         n_stages: 2
-        n_horizon_episodes: 1
+        n_guide_episodes: 1
         eval_freq: 150
         n_eval_episodes: 1
 """

@@ -25,7 +25,7 @@ from sb3_jsrl.sweep.storage import CLAIM, acquire_claim, refresh_claim, release_
 pytest.importorskip("moto.server")
 
 TINY = {"learning_starts": 50, "policy_kwargs": {"net_arch": [8]}}
-GUIDE = {"guide": "combination_lock?epsilon=0.1&seed={seed}", "eval_freq": 100, "n_eval_episodes": 2, "n_horizon_episodes": 2}
+GUIDE = {"guide": "combination_lock?epsilon=0.1&seed={seed}", "eval_freq": 100, "n_eval_episodes": 2, "n_guide_episodes": 2}
 RAW = {
     "name": "tiny",
     "budget": 250,

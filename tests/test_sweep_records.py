@@ -21,7 +21,7 @@ from sb3_jsrl.sweep.spec import config_hash
 from sb3_jsrl.sweep.storage import CLAIM, STALE_CLAIM_SECONDS, acquire_claim
 
 TINY = {"learning_starts": 50, "policy_kwargs": {"net_arch": [8]}}
-GUIDE = {"guide": "combination_lock?epsilon=0.1&seed={seed}", "eval_freq": 100, "n_eval_episodes": 2, "n_horizon_episodes": 2}
+GUIDE = {"guide": "combination_lock?epsilon=0.1&seed={seed}", "eval_freq": 100, "n_eval_episodes": 2, "n_guide_episodes": 2}
 LOCK4 = {"env": "sb3_jsrl/CombinationLock-v0", "env_kwargs": {"horizon": 4}}
 
 
