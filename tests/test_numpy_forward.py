@@ -122,3 +122,16 @@ def test_adapter_acts_as_the_guide_on_each_sub_env() -> None:
     adapter = GuideAdapter(guide, venv)
     obs = venv.reset()
     np.testing.assert_array_equal(adapter.act(obs), guide.predict(obs, deterministic=True)[0])
+
+
+def test_actions_are_new_arrays_for_every_batch_size() -> None:
+    # The forward pass reuses its input buffers: what it returned must not change with later calls of other sizes.
+    model = TD3("MlpPolicy", "Pendulum-v1", seed=1)
+    forward = NumpyMlpForward.of(model)
+    assert forward is not None
+    obs = observations(model, n=8)
+    first = forward(obs)
+    kept = first.copy()
+    for batch in (obs[:1], obs[::-1], obs[:3].tolist()):
+        np.testing.assert_allclose(forward(batch), model.predict(np.asarray(batch), deterministic=True)[0], atol=1e-5)
+    np.testing.assert_array_equal(first, kept)

@@ -26,13 +26,14 @@ from torch import nn
 from sb3_jsrl.common.sb3_compat import has_own_predict, parameter_versions
 
 Layer = Callable[[np.ndarray], np.ndarray]
+#: An activation writing its result into ``out`` (which may be its input).
+Activation = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
-# In place: the input of an activation is always a fresh array made by the linear layer before it. A float32 zero,
-# as a Python float costs a conversion on every call.
+# A float32 zero, as a Python float costs a conversion on every call.
 _ZERO = np.float32(0.0)
-_ACTIVATIONS: dict[type[nn.Module], Layer] = {
-    nn.ReLU: lambda x: np.maximum(x, _ZERO, out=x),
-    nn.Tanh: lambda x: np.tanh(x, out=x),
+_ACTIVATIONS: dict[type[nn.Module], Activation] = {
+    nn.ReLU: lambda x, out: np.maximum(x, _ZERO, out=out),
+    nn.Tanh: lambda x, out: np.tanh(x, out=out),
 }
 
 
@@ -118,12 +119,27 @@ class NumpyMlpForward:
 
     def __init__(self, policy: Any, layers: list[nn.Module], head: Layer) -> None:
         self.policy = policy
-        self._modules = layers
         self._parameters = [parameter for module in layers for parameter in module.parameters()]
         self._head = head
         self._flat_size = int(np.prod(policy.observation_space.shape))
+        # Each linear layer with the activations after it; activations before the first one act on its input.
+        self._linears: list[nn.Linear] = []
+        self._activations: list[list[Activation]] = [[]]
+        for module in layers:
+            if isinstance(module, nn.Linear):
+                self._linears.append(module)
+                self._activations.append([])
+            else:
+                self._activations[-1].append(_ACTIVATIONS[type(module)])
+        # Decided once: the action's shape and range do not change.
+        action_space = policy.action_space
+        self._action_shape: tuple[int, ...] | None = (-1, *action_space.shape) if len(action_space.shape) > 1 else None
+        self._unscale = isinstance(action_space, spaces.Box) and bool(policy.squash_output)
         self._versions: list[int] = []
-        self._layers: list[Layer] = []
+        self._weights: list[np.ndarray] = []
+        self._batch_shape: tuple[int, ...] = ()
+        self._inputs: list[np.ndarray] = []
+        self._input_views: list[np.ndarray] = []
 
     @classmethod
     def of(cls, guide: Any) -> "NumpyMlpForward | None":
@@ -142,28 +158,31 @@ class NumpyMlpForward:
         layers = _flat_modules(networks)
         if type(features_extractor) is not FlattenExtractor or layers is None:
             return None
+        if not any(isinstance(module, nn.Linear) for module in layers):
+            return None
         return cls(policy, layers, head)
 
     def _copy_weights(self) -> None:
-        def linear(weight: np.ndarray, bias: np.ndarray | None) -> Layer:
-            # ndarray.dot and an in-place add: less per-call work than the matmul ufunc and a new array for the sum.
-            def with_bias(x: np.ndarray) -> np.ndarray:
-                y = x.dot(weight)
-                y += bias
-                return y
-
-            return with_bias if bias is not None else (lambda x: x.dot(weight))
-
-        layers: list[Layer] = []
-        for module in self._modules:
-            if isinstance(module, nn.Linear):
-                weight = np.ascontiguousarray(module.weight.detach().cpu().numpy().T, dtype=np.float32)
-                bias = None if module.bias is None else module.bias.detach().cpu().numpy().astype(np.float32)
-                layers.append(linear(weight, bias))
-            elif type(module) in _ACTIVATIONS:
-                layers.append(_ACTIVATIONS[type(module)])
-        self._layers = layers
+        # A layer with a bias is one matrix product: its input carries a constant 1 in a last column (_allocate) and
+        # its weight matrix the bias in a last row, which spares a numpy call per layer.
+        weights = []
+        for module in self._linears:
+            weight = module.weight.detach().cpu().numpy().T
+            if module.bias is not None:
+                weight = np.vstack([weight, module.bias.detach().cpu().numpy()[np.newaxis]])
+            weights.append(np.ascontiguousarray(weight, dtype=np.float32))
+        self._weights = weights
         self._versions = parameter_versions(self._parameters)
+
+    def _allocate(self, n: int) -> None:
+        """The input buffers of every linear layer for batches of ``n`` observations."""
+        self._inputs, self._input_views = [], []
+        for module in self._linears:
+            inputs = np.empty((n, module.in_features + (module.bias is not None)), dtype=np.float32)
+            inputs[:, module.in_features :] = 1.0
+            self._inputs.append(inputs)
+            self._input_views.append(inputs[:, : module.in_features])
+        self._batch_shape = (n, self._flat_size)
 
     def __call__(self, observations: VecEnvObs) -> np.ndarray:
         """
@@ -172,7 +191,33 @@ class NumpyMlpForward:
         """
         if parameter_versions(self._parameters) != self._versions:
             self._copy_weights()
-        x = np.asarray(observations, dtype=np.float32).reshape(-1, self._flat_size)
-        for layer in self._layers:
-            x = layer(x)
-        return env_actions(self.policy, self._head(x))
+        if type(observations) is not np.ndarray or observations.shape != self._batch_shape:
+            observations = np.asarray(observations, dtype=np.float32).reshape(-1, self._flat_size)
+            if observations.shape != self._batch_shape:
+                self._allocate(len(observations))
+        # Copied into the first layer's input buffer, in float32 (as np.asarray(..., dtype=np.float32) converts).
+        x = self._input_views[0]
+        x[...] = observations
+        for activation in self._activations[0]:
+            activation(x, x)
+        last = len(self._weights) - 1
+        for i, weight in enumerate(self._weights):
+            # A new array: the last layer's output is returned, the others go into the next layer's input buffer.
+            y = self._inputs[i].dot(weight)
+            activations = self._activations[i + 1]
+            if i == last:
+                for activation in activations:
+                    activation(y, y)
+                x = y
+            else:
+                x = self._input_views[i + 1]
+                for activation in activations[:-1]:
+                    activation(y, y)
+                if activations:
+                    activations[-1](y, x)
+                else:
+                    x[...] = y
+        actions = self._head(x)
+        if self._action_shape is not None:
+            actions = actions.reshape(self._action_shape)
+        return self.policy.unscale_action(actions) if self._unscale else actions  # type: ignore[no-any-return]
