@@ -228,7 +228,10 @@ class JSRLCallback(BaseCallback):
             self._report_roll_in_episodes()
         self._permit.grant_step()
         if self._evaluation is None:
-            self._training_returns += [info["episode"]["r"] for info in self.locals["infos"] if "episode" in info]
+            # A loop, not a comprehension: no new list and no Python frame on the steps that end no episode.
+            for info in self.locals["infos"]:
+                if "episode" in info:
+                    self._training_returns.append(info["episode"]["r"])
         if self.num_timesteps >= self._next_eval:
             while self._next_eval <= self.num_timesteps:
                 self._next_eval += self.eval_freq

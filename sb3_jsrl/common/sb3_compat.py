@@ -5,6 +5,7 @@ checks each against the installed SB3 and torch, so an upgrade that moves one fa
 """
 
 from collections.abc import Iterable, Sequence
+from operator import attrgetter
 from typing import Any
 
 import numpy as np
@@ -124,4 +125,8 @@ def parameter_versions(parameters: Iterable[th.Tensor]) -> list[int]:
     :param parameters: tensors
     :return: torch's count of in-place changes of each (it moves whenever an optimiser or ``load_state_dict`` writes)
     """
-    return [parameter._version for parameter in parameters]
+    # map and attrgetter: no Python frame per call, as a comprehension has (this runs on every guide step).
+    return list(map(_version, parameters))
+
+
+_version = attrgetter("_version")
