@@ -135,3 +135,18 @@ def test_actions_are_new_arrays_for_every_batch_size() -> None:
     for batch in (obs[:1], obs[::-1], obs[:3].tolist()):
         np.testing.assert_allclose(forward(batch), model.predict(np.asarray(batch), deterministic=True)[0], atol=1e-5)
     np.testing.assert_array_equal(first, kept)
+
+
+@pytest.mark.parametrize("bias", [True, False])
+def test_layers_without_activation_or_with_several_between_them(bias: bool) -> None:
+    # SB3 puts one activation between linear layers; nested networks can hold none or several, and no bias.
+    model = TD3("MlpPolicy", "Pendulum-v1", seed=1)
+    th.manual_seed(0)
+    network = th.nn.Sequential(
+        th.nn.Tanh(), th.nn.Linear(3, 5, bias=bias), th.nn.Linear(5, 4), th.nn.ReLU(), th.nn.Tanh(), th.nn.Linear(4, 1)
+    )
+    forward = NumpyMlpForward(model.policy, list(network), lambda x: x)
+    obs = observations(model, n=16)
+    with th.no_grad():
+        expected = model.policy.unscale_action(network(th.as_tensor(obs)).numpy())
+    np.testing.assert_allclose(forward(obs), expected, atol=1e-5)

@@ -140,6 +140,8 @@ class NumpyMlpForward:
         self._batch_shape: tuple[int, ...] = ()
         self._inputs: list[np.ndarray] = []
         self._input_views: list[np.ndarray] = []
+        # Per layer but the last: its input buffer, its weights, what takes its output into the next one's input.
+        self._hidden: list[tuple[np.ndarray, np.ndarray, Activation, np.ndarray]] = []
 
     @classmethod
     def of(cls, guide: Any) -> "NumpyMlpForward | None":
@@ -173,6 +175,7 @@ class NumpyMlpForward:
             weights.append(np.ascontiguousarray(weight, dtype=np.float32))
         self._weights = weights
         self._versions = parameter_versions(self._parameters)
+        self._build_plan()
 
     def _allocate(self, n: int) -> None:
         """The input buffers of every linear layer for batches of ``n`` observations."""
@@ -183,6 +186,14 @@ class NumpyMlpForward:
             self._inputs.append(inputs)
             self._input_views.append(inputs[:, : module.in_features])
         self._batch_shape = (n, self._flat_size)
+        self._build_plan()
+
+    def _build_plan(self) -> None:
+        if self._inputs and self._weights:
+            self._hidden = [
+                (self._inputs[i], self._weights[i], _hand_off(self._activations[i + 1]), self._input_views[i + 1])
+                for i in range(len(self._weights) - 1)
+            ]
 
     def __call__(self, observations: VecEnvObs) -> np.ndarray:
         """
@@ -200,24 +211,33 @@ class NumpyMlpForward:
         x[...] = observations
         for activation in self._activations[0]:
             activation(x, x)
-        last = len(self._weights) - 1
-        for i, weight in enumerate(self._weights):
-            # A new array: the last layer's output is returned, the others go into the next layer's input buffer.
-            y = self._inputs[i].dot(weight)
-            activations = self._activations[i + 1]
-            if i == last:
-                for activation in activations:
-                    activation(y, y)
-                x = y
-            else:
-                x = self._input_views[i + 1]
-                for activation in activations[:-1]:
-                    activation(y, y)
-                if activations:
-                    activations[-1](y, x)
-                else:
-                    x[...] = y
+        for inputs, weight, hand_off, next_inputs in self._hidden:
+            hand_off(inputs.dot(weight), next_inputs)
+        # A new array, as the actions returned are.
+        x = self._inputs[-1].dot(self._weights[-1])
+        for activation in self._activations[-1]:
+            activation(x, x)
         actions = self._head(x)
         if self._action_shape is not None:
             actions = actions.reshape(self._action_shape)
         return self.policy.unscale_action(actions) if self._unscale else actions  # type: ignore[no-any-return]
+
+
+def _hand_off(activations: list[Activation]) -> Activation:
+    """:return: the activations between two linear layers, as one writing into the next layer's input buffer"""
+    if len(activations) == 1:
+        return activations[0]
+    if not activations:
+        return _copy
+
+    def chained(x: np.ndarray, out: np.ndarray) -> np.ndarray:
+        for activation in activations[:-1]:
+            activation(x, x)
+        return activations[-1](x, out)
+
+    return chained
+
+
+def _copy(x: np.ndarray, out: np.ndarray) -> np.ndarray:
+    out[...] = x
+    return out
