@@ -4,11 +4,9 @@
 # (ZeroQUniformTieMlpPolicy; lock_theory.yml's dqn_zero_q broke them towards action 0, which that combination's zeros
 # reward). A trial ends at the first evaluation in which the learner alone opens the lock in 9 of 10 episodes; trials
 # that never do are censored at the budget.
-# Run so far: the two baselines that need no stage rule (dqn, dqn_theorem). The JSRL arms (the new default stage rule
-# of issue #33, and JSRL-Random) are to be added here as methods once that rule is on main, and run into the same
-# storage (finished trials are skipped):
-#   jsrl: {<<: *dqn, jsrl: &jsrl {guide: "combination_lock?epsilon=0.1&seed={seed}", eval_freq: 500, n_guide_episodes: 100}}
-#   jsrl_random: {<<: *dqn, jsrl: {<<: *jsrl, strategy: random}}
+# The two baselines that need no stage rule (dqn, dqn_theorem) ran first; the JSRL arms (the default stage rule of
+# issue #33, and JSRL-Random) were added once that rule was on main and run into the same storage (finished trials
+# are skipped).
 # Core-hours: 7 H x 2 methods x 5 seeds = 70 trials, about 0.5 core-hours (a censored trial, 50k DQN steps, takes
 # 2-4 core-minutes; lock_theory.yml's 140 trials took 17 minutes on 2 free cores); the JSRL arms add about 0.1.
 #   sb3-jsrl sweep run experiments/lock_theorem.yml --storage runs/lock_theorem
@@ -33,3 +31,6 @@ methods:
     hyperparams: {learning_starts: 500, train_freq: 4, target_update_interval: 250, exploration_fraction: 0.1,
                   exploration_final_eps: 0.05, learning_rate: 0.001, batch_size: 64, policy_kwargs: {net_arch: [64]}}
   dqn_theorem: {<<: *dqn, policy: ZeroQUniformTieMlpPolicy}
+  # JSRL with the default stage rule (the sequential test of issue #33) and JSRL-Random, behind a 10%-noisy guide.
+  jsrl: {<<: *dqn, jsrl: &jsrl {guide: "combination_lock?epsilon=0.1&seed={seed}", eval_freq: 500, n_guide_episodes: 100}}
+  jsrl_random: {<<: *dqn, jsrl: {<<: *jsrl, strategy: random}}
