@@ -301,8 +301,6 @@ def rule_label(rule: dict[str, Any]) -> str:
     """
     if rule["name"] == "sequential_test":
         return f"target: the sequential test's pass bound (error rates alpha {rule['alpha']:g}, beta {rule['beta']:g})"
-    if rule["name"] != "moving_average":
-        return f"target of the stage rule {rule['name']}"
     if rule.get("threshold") is not None:
         return f"target: the threshold {rule['threshold']:.4g}"
     return f"target: best moving average - {rule['tolerance']:.0%} of |best|"
